@@ -119,6 +119,11 @@ impl<T: Real> Boundary<T> {
         self.x.is_empty()
     }
 
+    /// Insertion index of the wall particle at grid slot `slot`.
+    pub fn insertion_index(&self, slot: usize) -> usize {
+        self.id[slot] as usize
+    }
+
     /// Number of wall particles that move.
     pub fn n_moving(&self) -> usize {
         self.n_moving
@@ -268,6 +273,7 @@ impl<T: Real> Boundary<T> {
             rho: &self.rho,
             pr: &self.pr,
             v: &self.v_visc,
+            vel: &self.velocity,
             viscous: self.slip == WallSlip::NoSlip,
             grid: &self.grid,
             reach: self.reach,

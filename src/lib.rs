@@ -13,6 +13,7 @@ pub mod kernel;
 pub mod real;
 pub mod sampling;
 pub mod solver;
+pub mod stability;
 pub mod world;
 
 #[cfg(feature = "python")]
@@ -22,7 +23,8 @@ mod python;
 mod testutil;
 
 pub use error::SphError;
-pub use kernel::{CubicSpline, Kernel, SmoothingKernel};
+pub use kernel::{CubicSpline, Kernel, KernelKind, QuinticSpline, SmoothingKernel, WendlandC2};
 pub use real::Real;
 pub use solver::wcsph::ViscosityForm;
-pub use world::{Params, WallModel, WallSlip, World};
+pub use stability::{Condition, Finding, StepLimits};
+pub use world::{Params, TimeStep, WallModel, WallSlip, World};

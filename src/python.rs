@@ -2,9 +2,11 @@
 //! arguments and results and maps errors to exceptions; the physics lives in the core.
 
 use crate::error::SphError;
+use crate::kernel::{CubicSpline, KernelKind, QuinticSpline, WendlandC2};
 use crate::sampling;
 use crate::solver::wcsph::ViscosityForm;
-use crate::world::{Params, WallModel, WallSlip, World};
+use crate::solver::Solver;
+use crate::world::{Params, TimeStep, WallModel, WallSlip, World};
 use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
@@ -21,6 +23,25 @@ pyo3::create_exception!(
      moves a fluid particle out of the domain. The world keeps its state from before that \
      step. Attributes: step (the failed step's number), time (simulated time at its start), \
      particle (insertion index of the first fluid particle at fault), reason."
+);
+
+pyo3::create_exception!(
+    sloshy,
+    PreflightWarning,
+    pyo3::exceptions::PyUserWarning,
+    "Warned by SphWorld.step() before the first step after a change when the pre-flight \
+     checks find a problem: fluid particles closer than half the spacing or coincident, fluid \
+     inside walls, or a fixed dt above a stability limit. SphWorld(preflight=\"error\") raises \
+     PreflightError instead; preflight=\"off\" skips the checks."
+);
+
+pyo3::create_exception!(
+    sloshy,
+    PreflightError,
+    PyValueError,
+    "Raised by SphWorld.step() with preflight=\"error\" when the pre-flight checks find a \
+     problem (see PreflightWarning); nothing is stepped. Attribute: findings, a list of \
+     (code, message) pairs."
 );
 
 /// How long `step(n)` runs without the GIL before it checks for Ctrl-C.
@@ -226,18 +247,45 @@ fn index_range<'py>(py: Python<'py>, r: std::ops::Range<usize>) -> Bound<'py, Py
 
 /// A world in the precision chosen at construction.
 enum AnyWorld {
-    F32(World<f32>),
-    F64(World<f64>),
+    F32(World<f32, CubicSpline>),
+    F64(World<f64, CubicSpline>),
+    F32Wendland(World<f32, WendlandC2>),
+    F64Wendland(World<f64, WendlandC2>),
+    F32Quintic(World<f32, QuinticSpline>),
+    F64Quintic(World<f64, QuinticSpline>),
 }
 
-/// `with!(self.world, w => expr)` evaluates `expr` with `w` bound to the concrete world.
+/// `with!(self.world, w => expr)` evaluates `expr` with `w` bound to the concrete world: one
+/// branch per call, then monomorphized code (precision and kernel never branch per pair).
 macro_rules! with {
     ($world:expr, $w:ident => $body:expr) => {
         match $world {
             AnyWorld::F32($w) => $body,
             AnyWorld::F64($w) => $body,
+            AnyWorld::F32Wendland($w) => $body,
+            AnyWorld::F64Wendland($w) => $body,
+            AnyWorld::F32Quintic($w) => $body,
+            AnyWorld::F64Quintic($w) => $body,
         }
     };
+}
+
+/// What the pre-flight checks do with a finding.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Preflight {
+    Warn,
+    Error,
+    Off,
+}
+
+impl Preflight {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Warn => "warn",
+            Self::Error => "error",
+            Self::Off => "off",
+        }
+    }
 }
 
 fn default_pool() -> Arc<rayon::ThreadPool> {
@@ -253,11 +301,11 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
     .clone()
 }
 
-/// A 2D SPH world: fluid particles, fixed boundary particles and the solver (the seed's
-/// weakly-compressible SPH). All arguments are keyword-only; the defaults are the seed's.
+/// A 2D SPH world: fluid particles, fixed boundary particles and the solver (by default the
+/// seed's weakly-compressible SPH). All arguments are keyword-only; the defaults are the seed's.
 ///
 /// Parameters (units: any consistent set, SI in the docs):
-///   h: smoothing length (length); the cubic-spline support radius is 2h. Default 0.5.
+///   h: smoothing length (length); the support radius is 2h (quintic: 3h). Default 0.5.
 ///   spacing: initial particle spacing dx (length); particle mass m0 = rest_density dx^2.
 ///     Default: h.
 ///   rest_density: rho0 (mass / length^2). Default 1000.
@@ -286,6 +334,22 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///     particles ordered in flows with low pressure (the Taylor-Green vortex). Default 0.
 ///   particle_shifting: coefficient A of particle shifting (Lind et al. 2012), which keeps the
 ///     particle distribution even in strained flows without a free surface. Default 0 (off).
+///   kernel: "cubic_spline" (the seed's, support 2h), "wendland_c2" (support 2h; Wendland 1995,
+///     Dehnen & Aly 2012) or "quintic_spline" (support 3h; Morris et al. 1997). Default
+///     "cubic_spline".
+///   solver: "wcsph" (the seed's), "delta_sph" (continuity density with diffusion, Molteni &
+///     Colagrossi 2009 / Antuono et al. 2010) or "dfsph" (implicit, incompressible; Bender &
+///     Koschier 2015). Default "wcsph".
+///   time_step: "fixed" (dt every step) or "adaptive" (each step dt_safety times the smallest
+///     of 0.4 h / (c0 + |v|max), 0.125 h^2 / nu and 0.25 sqrt(h / |a|max), at most dt).
+///     Default "fixed".
+///   dt_safety: safety factor of the adaptive time step, in (0, 10]. Default 1.
+///   density_diffusion: delta of delta_sph, in [0, 1]. Default 0.1.
+///   density_tolerance: dfsph's mean relative density error per solve. Default 0.001.
+///   max_iterations: dfsph's iterations per solve at most. Default 100.
+///   preflight: what the checks before the first step (after any change) do with a problem
+///     (close or coincident particles, fluid in walls, a fixed dt above a stability limit):
+///     "warn" (PreflightWarning), "error" (PreflightError) or "off". Default "warn".
 ///   neighbor_lists: record neighbour lists in the density pass and reuse them for the forces:
 ///     about 12 % faster, about 65 bytes more per particle (h = dx). Default False; results are
 ///     bitwise the same.
@@ -296,9 +360,47 @@ pub struct SphWorld {
     threads: Option<usize>,
     /// Set when an internal error (a caught panic) may have left the world inconsistent.
     poisoned: bool,
+    preflight: Preflight,
+    /// The pre-flight checks ran since the last change (particles added, dt set).
+    checked: bool,
 }
 
 impl SphWorld {
+    /// The pre-flight checks, once after each change: warnings (PreflightWarning) or, with
+    /// preflight="error", a PreflightError; nothing when off or already checked.
+    fn run_preflight(&mut self, py: Python<'_>) -> PyResult<()> {
+        if self.checked || self.preflight == Preflight::Off {
+            return Ok(());
+        }
+        let found = self.run(py, |world| with!(world, w => w.preflight()))?;
+        if found.is_empty() {
+            self.checked = true;
+            return Ok(());
+        }
+        if self.preflight == Preflight::Error {
+            let text: Vec<String> = found
+                .iter()
+                .map(|f| format!("{}: {}", f.code, f.message))
+                .collect();
+            let err = PreflightError::new_err(format!(
+                "pre-flight checks failed (nothing was stepped):\n{}",
+                text.join("\n")
+            ));
+            let pairs: Vec<(&str, String)> =
+                found.into_iter().map(|f| (f.code, f.message)).collect();
+            err.value(py).setattr("findings", pairs)?;
+            return Err(err);
+        }
+        let category = py.get_type::<PreflightWarning>();
+        for f in found {
+            let msg = std::ffi::CString::new(format!("{}: {}", f.code, f.message))
+                .unwrap_or_else(|_| c"pre-flight finding".to_owned());
+            PyErr::warn(py, &category, &msg, 2)?;
+        }
+        self.checked = true;
+        Ok(())
+    }
+
     /// Runs `f` on this world's thread pool without the GIL, panics turned into errors (after
     /// which the world refuses further work rather than compute from a broken state).
     fn run<R: Send>(
@@ -327,13 +429,18 @@ impl SphWorld {
                         eta=None, clamp_pressure=None, viscosity_form=None, threads=None,
                         neighbor_lists=None, periodic=None, body_force=None, ramp_time=None,
                         wall_model=None, wall_slip=None, background_pressure=None,
-                        particle_shifting=None),
+                        particle_shifting=None, kernel=None, solver=None, time_step=None,
+                        dt_safety=None, density_diffusion=None, density_tolerance=None,
+                        max_iterations=None, preflight=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=0.0005, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
                              threads=None, neighbor_lists=False, periodic=(False, False), \
                              body_force=(0.0, 0.0), ramp_time=0.0, wall_model='summation', \
-                             wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0)")]
+                             wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
+                             kernel='cubic_spline', solver='wcsph', time_step='fixed', \
+                             dt_safety=1.0, density_diffusion=0.1, density_tolerance=0.001, \
+                             max_iterations=100, preflight='warn')")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -359,6 +466,14 @@ impl SphWorld {
         wall_slip: Option<&Bound<'_, PyAny>>,
         background_pressure: Option<&Bound<'_, PyAny>>,
         particle_shifting: Option<&Bound<'_, PyAny>>,
+        kernel: Option<&Bound<'_, PyAny>>,
+        solver: Option<&Bound<'_, PyAny>>,
+        time_step: Option<&Bound<'_, PyAny>>,
+        dt_safety: Option<&Bound<'_, PyAny>>,
+        density_diffusion: Option<&Bound<'_, PyAny>>,
+        density_tolerance: Option<&Bound<'_, PyAny>>,
+        max_iterations: Option<&Bound<'_, PyAny>>,
+        preflight: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
@@ -409,6 +524,41 @@ impl SphWorld {
             }
         };
         let precision = str_arg("precision", precision, "f64")?;
+        let kernel = {
+            let k = str_arg("kernel", kernel, "cubic_spline")?;
+            KernelKind::from_name(&k).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "kernel: must be \"cubic_spline\", \"wendland_c2\" or \"quintic_spline\", got {k:?}"
+                ))
+            })?
+        };
+        let solver = {
+            let k = str_arg("solver", solver, "wcsph")?;
+            Solver::from_name(&k).ok_or_else(|| {
+                PyValueError::new_err(format!(
+                    "solver: must be \"wcsph\", \"delta_sph\" or \"dfsph\", got {k:?}"
+                ))
+            })?
+        };
+        let time_step = match str_arg("time_step", time_step, "fixed")?.as_str() {
+            "fixed" => TimeStep::Fixed,
+            "adaptive" => TimeStep::Adaptive,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "time_step: must be \"fixed\" or \"adaptive\", got {other:?}"
+                )))
+            }
+        };
+        let preflight = match str_arg("preflight", preflight, "warn")?.as_str() {
+            "warn" => Preflight::Warn,
+            "error" => Preflight::Error,
+            "off" => Preflight::Off,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "preflight: must be \"warn\", \"error\" or \"off\", got {other:?}"
+                )))
+            }
+        };
         let viscosity_form = str_arg("viscosity_form", viscosity_form, "symmetric")?;
         let domain = match domain {
             Some(d) => {
@@ -455,15 +605,46 @@ impl SphWorld {
                 particle_shifting,
                 d.particle_shifting,
             )?,
+            kernel,
+            solver,
+            time_step,
+            dt_safety: float_arg("dt_safety", dt_safety, d.dt_safety)?,
+            density_diffusion: float_arg(
+                "density_diffusion",
+                density_diffusion,
+                d.density_diffusion,
+            )?,
+            density_tolerance: float_arg(
+                "density_tolerance",
+                density_tolerance,
+                d.density_tolerance,
+            )?,
+            max_iterations: max_iterations
+                .map(|m| int_arg("max_iterations", m, 1, 100_000))
+                .transpose()?
+                .map_or(d.max_iterations, |m| m as u32),
         };
-        let world = match precision.as_str() {
-            "f64" | "float64" => AnyWorld::F64(World::new(params).map_err(|e| to_py_err(py, e))?),
-            "f32" | "float32" => AnyWorld::F32(World::new(params).map_err(|e| to_py_err(py, e))?),
+        let double = match precision.as_str() {
+            "f64" | "float64" => true,
+            "f32" | "float32" => false,
             other => {
                 return Err(PyValueError::new_err(format!(
                     "precision: must be \"f64\" or \"f32\", got {other:?}"
                 )))
             }
+        };
+        macro_rules! build {
+            ($variant:ident) => {
+                AnyWorld::$variant(World::new(params).map_err(|e| to_py_err(py, e))?)
+            };
+        }
+        let world = match (double, kernel) {
+            (true, KernelKind::CubicSpline) => build!(F64),
+            (false, KernelKind::CubicSpline) => build!(F32),
+            (true, KernelKind::WendlandC2) => build!(F64Wendland),
+            (false, KernelKind::WendlandC2) => build!(F32Wendland),
+            (true, KernelKind::QuinticSpline) => build!(F64Quintic),
+            (false, KernelKind::QuinticSpline) => build!(F32Quintic),
         };
         let pool = match threads {
             None => default_pool(),
@@ -482,6 +663,8 @@ impl SphWorld {
             pool,
             threads: threads.map(|t| t as usize),
             poisoned: false,
+            preflight,
+            checked: false,
         })
     }
 
@@ -495,6 +678,7 @@ impl SphWorld {
         positions: &Bound<'py, PyAny>,
         velocities: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        self.checked = false;
         let pos = points_arg(py, "positions", positions)?;
         let vel = velocities
             .map(|v| points_arg(py, "velocities", v))
@@ -521,6 +705,7 @@ impl SphWorld {
         velocity: Option<&Bound<'py, PyAny>>,
         moving: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        self.checked = false;
         let pos = points_arg(py, "positions", positions)?;
         let n = pos.len();
         // one velocity for all (2 numbers) or one per particle ((M, 2))
@@ -631,6 +816,14 @@ impl SphWorld {
         d.set_item("wall_slip", self.wall_slip())?;
         d.set_item("background_pressure", p.background_pressure)?;
         d.set_item("particle_shifting", p.particle_shifting)?;
+        d.set_item("kernel", p.kernel.name())?;
+        d.set_item("solver", p.solver.name())?;
+        d.set_item("time_step", p.time_step.name())?;
+        d.set_item("dt_safety", p.dt_safety)?;
+        d.set_item("density_diffusion", p.density_diffusion)?;
+        d.set_item("density_tolerance", p.density_tolerance)?;
+        d.set_item("max_iterations", p.max_iterations)?;
+        d.set_item("preflight", self.preflight.name())?;
         Ok(d)
     }
 
@@ -683,6 +876,9 @@ impl SphWorld {
     #[pyo3(signature = (n=None), text_signature = "(self, n=1)")]
     fn step(&mut self, py: Python<'_>, n: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let n = n.map_or(Ok(1), |n| int_arg("n", n, 0, i64::MAX))?;
+        if n > 0 {
+            self.run_preflight(py)?;
+        }
         let mut remaining = n as u64;
         while remaining > 0 {
             let (done, result) = self.run(py, |world| {
@@ -704,6 +900,80 @@ impl SphWorld {
             py.check_signals()?;
         }
         Ok(())
+    }
+
+    /// Advances until the simulated time reaches `time` and returns the steps taken: with a
+    /// fixed dt, round((time - t) / dt) steps; with time_step="adaptive", steps of the adaptive
+    /// size, the last one shortened to land on `time`. GIL released; DivergenceError and
+    /// Ctrl-C as for step().
+    #[pyo3(signature = (time))]
+    fn step_until(&mut self, py: Python<'_>, time: &Bound<'_, PyAny>) -> PyResult<u64> {
+        let t_end = float_arg("time", Some(time), f64::NAN)?;
+        if !t_end.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "time: must be finite, got {t_end}"
+            )));
+        }
+        let start = with!(&self.world, w => w.steps());
+        if t_end > with!(&self.world, w => w.time()) {
+            self.run_preflight(py)?;
+        }
+        loop {
+            let (done, result) = self.run(py, |world| {
+                let start = Instant::now();
+                with!(&mut *world, w => {
+                    // a fixed step covers the whole span at once (it checks signals via step());
+                    // an adaptive one steps in slices of SIGNAL_CHECK
+                    if w.params().time_step == TimeStep::Fixed {
+                        let n = ((t_end - w.time()) / w.params().dt).round().max(0.0) as u64;
+                        let mut k = 0;
+                        while k < n {
+                            if let Err(e) = w.step() {
+                                return (true, Err(e));
+                            }
+                            k += 1;
+                            if start.elapsed() > SIGNAL_CHECK && k < n {
+                                return (false, Ok(()));
+                            }
+                        }
+                        (true, Ok(()))
+                    } else {
+                        loop {
+                            if t_end - w.time() <= 1e-9 * w.params().dt {
+                                return (true, Ok(()));
+                            }
+                            let cap = t_end - w.time();
+                            if let Err(e) = w.step_capped_public(cap) {
+                                return (true, Err(e));
+                            }
+                            if start.elapsed() > SIGNAL_CHECK {
+                                return (false, Ok(()));
+                            }
+                        }
+                    }
+                })
+            })?;
+            result.map_err(|e| to_py_err(py, e))?;
+            py.check_signals()?;
+            if done {
+                break;
+            }
+        }
+        Ok(with!(&self.world, w => w.steps()) - start)
+    }
+
+    /// Marks the pre-flight checks as done (a world restored from a checkpoint of a run in
+    /// progress).
+    fn _skip_preflight(&mut self) {
+        self.checked = true;
+    }
+
+    /// Replaces the fluid densities (insertion order): the state of solver="delta_sph" (used
+    /// when restoring a checkpoint). Other solvers recompute densities from positions, so
+    /// for them this raises ValueError.
+    fn _set_densities(&mut self, py: Python<'_>, values: Vec<f64>) -> PyResult<()> {
+        self.run(py, |world| with!(world, w => w.set_densities(&values)))?
+            .map_err(|e| to_py_err(py, e))
     }
 
     /// Fluid positions, (N, 2) float64, in insertion order (a copy).
@@ -787,6 +1057,7 @@ impl SphWorld {
 
     #[setter]
     fn set_dt(&mut self, py: Python<'_>, dt: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.checked = false;
         let dt = float_arg("dt", Some(dt), f64::NAN)?;
         with!(&mut self.world, w => w.set_dt(dt)).map_err(|e| to_py_err(py, e))
     }
@@ -846,7 +1117,7 @@ impl SphWorld {
         with!(&self.world, w => w.mass())
     }
 
-    /// Kernel support radius (2h).
+    /// Kernel support radius (2h; quintic spline 3h).
     #[getter]
     fn support_radius(&self) -> f64 {
         with!(&self.world, w => w.support_radius())
@@ -855,10 +1126,73 @@ impl SphWorld {
     /// "f64" or "f32".
     #[getter]
     fn precision(&self) -> &'static str {
-        match self.world {
-            AnyWorld::F32(_) => "f32",
-            AnyWorld::F64(_) => "f64",
+        with!(&self.world, w => w.precision())
+    }
+
+    /// The smoothing kernel: "cubic_spline", "wendland_c2" or "quintic_spline".
+    #[getter]
+    fn kernel(&self) -> &'static str {
+        with!(&self.world, w => w.params().kernel.name())
+    }
+
+    /// The pressure solver: "wcsph", "delta_sph" or "dfsph".
+    #[getter]
+    fn solver(&self) -> &'static str {
+        with!(&self.world, w => w.params().solver.name())
+    }
+
+    /// "fixed" or "adaptive".
+    #[getter]
+    fn time_step(&self) -> &'static str {
+        with!(&self.world, w => w.params().time_step.name())
+    }
+
+    /// What the last step's pressure solve did, as a dict: density_iterations,
+    /// divergence_iterations, density_error (mean relative, after the solve) and converged.
+    /// DFSPH only; zeros for the explicit solvers.
+    fn solver_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let st = with!(&self.world, w => w.solver_stats());
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("density_iterations", st.density_iterations)?;
+        d.set_item("divergence_iterations", st.divergence_iterations)?;
+        d.set_item("density_error", st.density_error)?;
+        d.set_item("converged", st.converged)?;
+        Ok(d)
+    }
+
+    /// The time-step limits of the current state, as a dict: for each condition ("cfl",
+    /// "viscous", "force") its recommended and stability-limit dt (inf when it does not bind),
+    /// "binding" (the condition with the smallest limit), "recommended_dt", "stable_dt",
+    /// "max_speed" and "max_acceleration".
+    fn step_limits<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        use crate::stability::{Condition, RECOMMENDED, STABILITY};
+        let l = self.run(py, |world| with!(world, w => w.step_limits()))?;
+        let d = pyo3::types::PyDict::new(py);
+        for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
+            d.set_item(c.name(), (l.limit(c, &RECOMMENDED), l.limit(c, &STABILITY)))?;
         }
+        let (rec, cond) = l.binding(&RECOMMENDED);
+        d.set_item("binding", cond.name())?;
+        d.set_item("recommended_dt", rec)?;
+        d.set_item("stable_dt", l.binding(&STABILITY).0)?;
+        d.set_item("max_speed", l.max_speed)?;
+        d.set_item("max_acceleration", l.max_acceleration)?;
+        Ok(d)
+    }
+
+    /// Runs the pre-flight checks now and returns their findings as (code, message) pairs
+    /// (empty when all is well). Codes: "coincident_particles", "close_particles",
+    /// "fluid_in_wall", "dt_above_limit".
+    fn check(&mut self, py: Python<'_>) -> PyResult<Vec<(&'static str, String)>> {
+        let found = self.run(py, |world| with!(world, w => w.preflight()))?;
+        Ok(found.into_iter().map(|f| (f.code, f.message)).collect())
+    }
+
+    /// A description of the world: solver, kernel, precision, the phases that run and those
+    /// that are off, walls, and the time-step limits of the current state with the binding
+    /// one.
+    fn describe(&mut self, py: Python<'_>) -> PyResult<String> {
+        self.run(py, |world| with!(world, w => w.describe()))
     }
 
     /// (xmin, ymin, xmax, ymax) or None.
@@ -1076,6 +1410,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<SphWorld>()?;
     m.add("DivergenceError", m.py().get_type::<DivergenceError>())?;
+    m.add("PreflightWarning", m.py().get_type::<PreflightWarning>())?;
+    m.add("PreflightError", m.py().get_type::<PreflightError>())?;
     m.add_function(wrap_pyfunction!(sample_lattice, m)?)?;
     m.add_function(wrap_pyfunction!(sample_box_walls, m)?)?;
     Ok(())

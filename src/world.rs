@@ -5,9 +5,14 @@ use crate::aabb::Aabb;
 use crate::boundary::{wrap, Boundary};
 use crate::error::SphError;
 use crate::grid::{to_insertion_order, CellGrid};
-use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
+use crate::kernel::{CubicSpline, Kernel, KernelKind, SmoothingKernel};
 use crate::real::{vec_from, vec_to, Real, Vector};
-use crate::solver::wcsph::{self, Fault, FluidView, NeighborLists, Tait, ViscosityForm};
+use crate::solver::dfsph;
+use crate::solver::wcsph::{
+    self, Diffusion, Fault, FluidView, ForceMode, NeighborLists, Tait, ViscosityForm,
+};
+use crate::solver::Solver;
+use crate::stability::{self, Condition, Finding, StepLimits, RECOMMENDED, STABILITY};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -68,6 +73,57 @@ pub struct Params {
     /// -A h |v| dt grad C, which keeps their distribution even in strained flows (vortices,
     /// stagnation points). 0: off (the seed). For flows without a free surface.
     pub particle_shifting: f64,
+    /// The smoothing kernel; must match the world's kernel type `K`.
+    pub kernel: KernelKind,
+    /// The pressure solver.
+    pub solver: Solver,
+    /// Fixed dt, or adaptive from the stability conditions (then `dt` is the largest step).
+    pub time_step: TimeStep,
+    /// Safety factor of the adaptive time step: dt = dt_safety times the smallest
+    /// recommended limit (0.4 h / (c0 + |v|), 0.125 h^2 / nu, 0.25 sqrt(h / |a|)). Default 1.
+    pub dt_safety: f64,
+    /// Density-diffusion coefficient delta of delta-SPH (Molteni & Colagrossi 2009 use 0.1).
+    pub density_diffusion: f64,
+    /// DFSPH: the mean relative density error (and the density change per step from velocity
+    /// divergence) each solve brings below. Default 1e-3 (0.1 %).
+    pub density_tolerance: f64,
+    /// DFSPH: iterations per solve at most (a solve that does not converge stops there and
+    /// the step goes on; [`World::solver_stats`] reports it).
+    pub max_iterations: u32,
+}
+
+/// How the time step is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TimeStep {
+    /// The given dt, every step (the seed).
+    #[default]
+    Fixed,
+    /// Each step, dt_safety times the smallest recommended stability limit of the current
+    /// state, capped by the given dt.
+    Adaptive,
+}
+
+impl TimeStep {
+    /// "fixed" or "adaptive".
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Fixed => "fixed",
+            Self::Adaptive => "adaptive",
+        }
+    }
+}
+
+/// What the last step's pressure solve did (DFSPH; zeros for the explicit solvers).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolverStats {
+    /// Iterations of the density solve.
+    pub density_iterations: u32,
+    /// Iterations of the divergence solve.
+    pub divergence_iterations: u32,
+    /// Mean relative density error left after the density solve.
+    pub density_error: f64,
+    /// Whether both solves reached the tolerance.
+    pub converged: bool,
 }
 
 /// How wall (boundary) particles get their density and pressure.
@@ -117,6 +173,13 @@ impl Default for Params {
             wall_slip: WallSlip::NoSlip,
             background_pressure: 0.0,
             particle_shifting: 0.0,
+            kernel: KernelKind::CubicSpline,
+            solver: Solver::Wcsph,
+            time_step: TimeStep::Fixed,
+            dt_safety: 1.0,
+            density_diffusion: 0.1,
+            density_tolerance: 1e-3,
+            max_iterations: 100,
         }
     }
 }
@@ -198,7 +261,7 @@ impl Params {
                     "needs a domain, whose extent is the period",
                 ));
             };
-            let support = 2.0 * self.h;
+            let support = self.kernel.support() * self.h;
             if hi[axis] - lo[axis] < 3.0 * support {
                 return Err(SphError::invalid(
                     "periodic",
@@ -230,6 +293,40 @@ impl Params {
                     "must be non-negative and finite, got {}",
                     self.particle_shifting
                 ),
+            ));
+        }
+        if !(self.dt_safety.is_finite() && self.dt_safety > 0.0 && self.dt_safety <= 10.0) {
+            return Err(SphError::invalid(
+                "dt_safety",
+                format!("must be in (0, 10], got {}", self.dt_safety),
+            ));
+        }
+        if !(self.density_diffusion.is_finite() && (0.0..=1.0).contains(&self.density_diffusion)) {
+            return Err(SphError::invalid(
+                "density_diffusion",
+                format!("must be in [0, 1], got {}", self.density_diffusion),
+            ));
+        }
+        if !(self.density_tolerance.is_finite()
+            && self.density_tolerance > 0.0
+            && self.density_tolerance <= 0.1)
+        {
+            return Err(SphError::invalid(
+                "density_tolerance",
+                format!("must be in (0, 0.1], got {}", self.density_tolerance),
+            ));
+        }
+        if !(1..=100_000).contains(&self.max_iterations) {
+            return Err(SphError::invalid(
+                "max_iterations",
+                format!("must be in 1 ..= 100000, got {}", self.max_iterations),
+            ));
+        }
+        if self.solver == Solver::Dfsph && self.wall_model == WallModel::Adami {
+            return Err(SphError::invalid(
+                "wall_model",
+                "\"adami\" extrapolates a Tait pressure, which the dfsph solver does not have; \
+                 dfsph mirrors each fluid particle's pressure onto the walls: use \"summation\"",
             ));
         }
         if !(self.ramp_time.is_finite() && self.ramp_time >= 0.0) {
@@ -295,6 +392,18 @@ impl<T: Real> Fluid<T> {
     }
 }
 
+/// Per-particle scratch of the DFSPH solver (grid order).
+#[derive(Clone, Debug, Default)]
+struct DfsphState<T: Real> {
+    alpha: Vec<T>,
+    /// kappa_i / rho_i of the current iteration.
+    k: Vec<T>,
+    /// Density rates.
+    rate: Vec<T>,
+    /// The divergence solve's acceleration.
+    acc_div: Vec<T::V>,
+}
+
 /// A 2D SPH world: fluid particles, fixed boundary particles and the solver state, in
 /// precision `T` with kernel `K`.
 #[derive(Clone, Debug)]
@@ -307,6 +416,15 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     dt: T,
     domain: Option<Aabb<T>>,
     fluid: Fluid<T>,
+    /// The time step of the next (adaptive: the last) step, in f64.
+    dt_now: f64,
+    /// Density rates of the continuity equation (delta-SPH; empty otherwise), then the new
+    /// densities.
+    drho: Vec<T>,
+    /// DFSPH scratch (empty otherwise).
+    dfsph: DfsphState<T>,
+    /// What the last step's pressure solve did.
+    stats: SolverStats,
     /// Fluid neighbour lists (empty unless `params.neighbor_lists`).
     lists: NeighborLists,
     /// Concentration gradients for particle shifting (empty when off).
@@ -331,6 +449,16 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// An empty world with `params` (checked).
     pub fn new(params: Params) -> Result<Self, SphError> {
         params.validate()?;
+        if params.kernel.name() != K::NAME {
+            return Err(SphError::invalid(
+                "kernel",
+                format!(
+                    "the parameters ask for {} but this world is built with {}",
+                    params.kernel.name(),
+                    K::NAME
+                ),
+            ));
+        }
         let dx = params.resolved_spacing();
         let c0 = params.resolved_sound_speed();
         let kernel = SmoothingKernel::<T, K>::new(params.h);
@@ -391,6 +519,10 @@ impl<T: Real, K: Kernel> World<T, K> {
             eos,
             nu: T::from_f64(params.viscosity),
             dt: T::from_f64(params.dt),
+            dt_now: params.dt,
+            drho: Vec::new(),
+            dfsph: DfsphState::default(),
+            stats: SolverStats::default(),
             domain: params
                 .domain
                 .map(|(lo, hi)| Aabb::new(vec_from::<T>(lo), vec_from::<T>(hi))),
@@ -467,6 +599,11 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         let n0 = self.n_fluid();
         let n = n0 + positions.len();
+        let rho_new = if self.params.solver.evolves_density() {
+            T::from_f64(self.lattice_density())
+        } else {
+            T::ZERO
+        };
         let periods = self.periods;
         let f = &mut self.fluid;
         f.x.extend(
@@ -480,7 +617,11 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         f.id.extend(n0 as u32..n as u32);
         self.boundary.fit_grid(n);
-        f.rho.resize(n, T::ZERO);
+        // an evolved density starts at the density summation gives inside a full lattice
+        // (what the walls see, so that fluid and walls start in balance); a summed one is
+        // recomputed
+
+        f.rho.resize(n, rho_new);
         f.pr.resize(n, T::ZERO);
         self.acc.resize(n, T::V::ZERO);
         self.fresh = false;
@@ -609,9 +750,464 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// blow-up the world keeps its state from before the step and the error names the step and
     /// the particle.
     pub fn step(&mut self) -> Result<(), SphError> {
+        self.step_capped(f64::INFINITY)
+    }
+
+    /// One step of at most `cap` (adaptive time stepping; a fixed step ignores it).
+    fn step_capped(&mut self, cap: f64) -> Result<(), SphError> {
         self.refresh();
         self.compute_forces();
+        if self.params.time_step == TimeStep::Adaptive {
+            self.choose_dt(cap)?;
+        }
+        if self.params.solver == Solver::Dfsph {
+            self.pressure_solve();
+        }
         self.integrate()
+    }
+
+    /// One step of at most `cap` time (adaptive time stepping; a fixed step ignores it).
+    pub fn step_capped_public(&mut self, cap: f64) -> Result<(), SphError> {
+        self.step_capped(cap)
+    }
+
+    /// Replaces the fluid densities (insertion order) of a world whose density is state
+    /// (delta-SPH), as when restoring a checkpoint. On error nothing changes.
+    pub fn set_densities(&mut self, values: &[f64]) -> Result<(), SphError> {
+        if !self.density_is_state() {
+            return Err(SphError::invalid(
+                "densities",
+                format!(
+                    "solver {:?} computes densities from positions; only delta_sph keeps them as state",
+                    self.params.solver.name()
+                ),
+            ));
+        }
+        if values.len() != self.n_fluid() {
+            return Err(SphError::invalid(
+                "densities",
+                format!(
+                    "has {} values for {} fluid particles",
+                    values.len(),
+                    self.n_fluid()
+                ),
+            ));
+        }
+        if let Some(bad) = values.iter().find(|&&r| !(r.is_finite() && r > 0.0)) {
+            return Err(SphError::invalid(
+                "densities",
+                format!("must be positive and finite, got {bad}"),
+            ));
+        }
+        for (slot, &id) in self.fluid.id.iter().enumerate() {
+            self.fluid.rho[slot] = T::from_f64(values[id as usize]);
+        }
+        self.fresh = false;
+        Ok(())
+    }
+
+    /// The summation density of a particle inside a full square lattice of spacing dx,
+    /// m0 sum W(|k| dx) over integer offsets k: rho0 up to the kernel's lattice error (0.09 %
+    /// for the cubic spline at h = dx). Delta-SPH starts its fluid at this density.
+    pub fn lattice_density(&self) -> f64 {
+        let dx = self.params.resolved_spacing();
+        let kernel = SmoothingKernel::<f64, K>::new(self.params.h);
+        let reach = (self.support_radius() / dx).ceil() as i64;
+        let mut sum = 0.0;
+        for a in -reach..=reach {
+            for b in -reach..=reach {
+                sum += kernel.w(dx * ((a * a + b * b) as f64).sqrt());
+            }
+        }
+        self.mass.to_f64() * sum
+    }
+
+    /// "f64" or "f32".
+    pub fn precision(&self) -> &'static str {
+        T::NAME
+    }
+
+    /// Steps until the clock reaches `t_end`. A fixed step takes round((t_end - t) / dt)
+    /// steps; an adaptive one shortens its last step to land on t_end. Returns the steps taken.
+    pub fn step_until(&mut self, t_end: f64) -> Result<u64, SphError> {
+        if !t_end.is_finite() {
+            return Err(SphError::invalid(
+                "time",
+                format!("must be finite, got {t_end}"),
+            ));
+        }
+        let start = self.steps;
+        match self.params.time_step {
+            TimeStep::Fixed => {
+                let n = ((t_end - self.time) / self.params.dt).round().max(0.0) as u64;
+                self.step_n(n)?;
+            }
+            TimeStep::Adaptive => {
+                while t_end - self.time > 1e-9 * self.params.dt {
+                    self.step_capped(t_end - self.time)?;
+                }
+            }
+        }
+        Ok(self.steps - start)
+    }
+
+    /// The stability limits of the current state: max speed, max acceleration (from a force
+    /// pass; DFSPH: the non-pressure forces), sound speed and viscosity.
+    pub fn step_limits(&mut self) -> StepLimits {
+        self.refresh();
+        self.compute_forces();
+        self.current_limits()
+    }
+
+    /// Limits from the accelerations in `acc` (after [`World::compute_forces`]).
+    fn current_limits(&self) -> StepLimits {
+        let max_speed = stability::max_norm::<T>(&self.fluid.v);
+        let c0 = if self.params.solver.compressible() {
+            self.params.resolved_sound_speed()
+        } else {
+            0.0
+        };
+        StepLimits {
+            h: self.params.h,
+            signal_speed: c0 + max_speed,
+            viscosity: self.params.viscosity,
+            max_speed,
+            max_acceleration: stability::max_norm::<T>(&self.acc),
+        }
+    }
+
+    /// The adaptive time step for this step: dt_safety times the smallest recommended limit,
+    /// capped by params.dt and `cap`.
+    fn choose_dt(&mut self, cap: f64) -> Result<(), SphError> {
+        let limits = self.current_limits();
+        let (limit, condition) = limits.binding(&RECOMMENDED);
+        let dt = (self.params.dt_safety * limit).min(self.params.dt);
+        if dt.is_nan() || dt < 1e-6 * self.params.dt {
+            return Err(SphError::Divergence {
+                step: self.steps + 1,
+                time: self.time,
+                particle: 0,
+                reason: match condition {
+                    Condition::Force => "drove the time step below 1e-6 dt (force condition: an acceleration exploded)",
+                    Condition::Acoustic => "drove the time step below 1e-6 dt (cfl condition: a velocity exploded)",
+                    Condition::Viscous => "drove the time step below 1e-6 dt (viscous condition)",
+                },
+            });
+        }
+        let dt = dt.min(cap);
+        self.dt_now = dt;
+        self.dt = T::from_f64(dt);
+        Ok(())
+    }
+
+    /// DFSPH's two solves (module [`dfsph`]): the divergence solve on the velocities at the
+    /// start of the step, then the density solve on the predicted ones; both add their
+    /// pressure acceleration to `acc` (which holds the non-pressure forces). The density
+    /// solve's accumulated stiffness is the reported pressure.
+    fn pressure_solve(&mut self) {
+        let n = self.fluid.x.len();
+        let rho0 = T::from_f64(self.params.rest_density);
+        let tol = self.params.density_tolerance;
+        let max_it = self.params.max_iterations;
+        let dt = self.dt;
+        let st = &mut self.dfsph;
+        st.k.resize(n, T::ZERO);
+        st.rate.resize(n, T::ZERO);
+        st.acc_div.clear();
+        st.acc_div.resize(n, T::V::ZERO);
+        let f = &mut self.fluid;
+        let bview = self.boundary.view();
+        let mut stats = SolverStats {
+            converged: true,
+            ..SolverStats::default()
+        };
+        // divergence solve: Drho/Dt -> 0 for v + dt acc_div
+        loop {
+            dfsph::density_rate(
+                &self.kernel,
+                self.mass,
+                &f.x,
+                &f.v,
+                &st.acc_div,
+                dt,
+                &self.grid,
+                bview,
+                &mut st.rate,
+            );
+            let err = dfsph::stiffness(false, rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            if err <= tol {
+                break;
+            }
+            if stats.divergence_iterations >= max_it {
+                stats.converged = false;
+                break;
+            }
+            dfsph::add_pressure_acceleration(
+                &self.kernel,
+                self.mass,
+                &f.x,
+                &st.k,
+                &self.grid,
+                bview,
+                &mut st.acc_div,
+            );
+            stats.divergence_iterations += 1;
+        }
+        self.acc
+            .par_iter_mut()
+            .zip(st.acc_div.par_iter())
+            .with_min_len(1024)
+            .for_each(|(a, &d)| *a += d);
+        // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc
+        f.pr.clear();
+        f.pr.resize(n, T::ZERO);
+        loop {
+            dfsph::density_rate(
+                &self.kernel,
+                self.mass,
+                &f.x,
+                &f.v,
+                &self.acc,
+                dt,
+                &self.grid,
+                bview,
+                &mut st.rate,
+            );
+            let err = dfsph::stiffness(true, rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            stats.density_error = err;
+            if err <= tol {
+                break;
+            }
+            if stats.density_iterations >= max_it {
+                stats.converged = false;
+                break;
+            }
+            dfsph::add_pressure_acceleration(
+                &self.kernel,
+                self.mass,
+                &f.x,
+                &st.k,
+                &self.grid,
+                bview,
+                &mut self.acc,
+            );
+            f.pr.par_iter_mut()
+                .zip(st.k.par_iter())
+                .with_min_len(1024)
+                .for_each(|(p, &k)| *p += k);
+            stats.density_iterations += 1;
+        }
+        self.stats = stats;
+    }
+
+    /// Pre-flight checks of the current state: fluid particles closer than half the spacing
+    /// (or coincident), fluid inside walls (within half a spacing of a wall particle), and a
+    /// fixed dt above a stability limit (naming the binding condition and the largest safe
+    /// dt). Empty when all is well.
+    pub fn preflight(&mut self) -> Vec<Finding> {
+        self.refresh();
+        let mut out = stability::check_particles(
+            &self.fluid.x,
+            &self.fluid.id,
+            &self.grid,
+            &self.boundary,
+            self.params.resolved_spacing(),
+        );
+        if self.params.time_step == TimeStep::Fixed && !self.fluid.x.is_empty() {
+            let limits = self.step_limits();
+            let (limit, condition) = limits.binding(&STABILITY);
+            if self.params.dt > limit {
+                let (recommended, _) = limits.binding(&RECOMMENDED);
+                out.push(Finding {
+                    code: "dt_above_limit",
+                    message: format!(
+                        "dt = {:e} is above the {} stability limit {limit:.3e} ({}); the \
+                         largest safe dt is about {limit:.3e}, the recommended one \
+                         {recommended:.3e}; or pass time_step=\"adaptive\"",
+                        self.params.dt,
+                        condition.name(),
+                        describe_condition(condition, &limits),
+                    ),
+                });
+            }
+        }
+        out
+    }
+
+    /// A description of the world: solver, kernel, precision, the phases that run and those
+    /// that are off, walls, and the time-step limits of the current state with the binding one.
+    pub fn describe(&mut self) -> String {
+        let p = self.params.clone();
+        let dx = p.resolved_spacing();
+        let support = self.support_radius();
+        let neighbours = std::f64::consts::PI * (support / dx).powi(2);
+        let mut out = String::new();
+        let mut line = |s: String| {
+            out.push_str(&s);
+            out.push('\n');
+        };
+        line(format!(
+            "SphWorld: {} fluid and {} wall particles, precision {}",
+            self.n_fluid(),
+            self.n_boundary(),
+            T::NAME
+        ));
+        line(format!(
+            "solver: {}",
+            match p.solver {
+                Solver::Wcsph => format!(
+                    "wcsph (summation density, Tait equation of state, gamma = {}, c0 = {:.4})",
+                    p.gamma,
+                    p.resolved_sound_speed()
+                ),
+                Solver::DeltaSph => format!(
+                    "delta_sph (continuity density with diffusion delta = {}, Tait equation of \
+                     state, gamma = {}, c0 = {:.4})",
+                    p.density_diffusion,
+                    p.gamma,
+                    p.resolved_sound_speed()
+                ),
+                Solver::Dfsph => format!(
+                    "dfsph (implicit, incompressible: density and divergence solves to a mean \
+                     density error of {}, at most {} iterations each)",
+                    p.density_tolerance, p.max_iterations
+                ),
+            }
+        ));
+        line(format!(
+            "kernel: {}, h = {}, support {} ({} h), spacing dx = {} (about {:.0} neighbours)",
+            K::NAME,
+            p.h,
+            support,
+            K::SUPPORT,
+            dx,
+            neighbours
+        ));
+        let on_off = |b: bool| if b { "on" } else { "off" };
+        let g = p.body_acceleration(f64::INFINITY);
+        line(format!(
+            "phases: neighbours (cell grid{}), density ({}), {}, body force g = ({}, {}){}, \
+             viscosity {}, particle shifting {}, integration (symplectic Euler)",
+            if p.neighbor_lists {
+                ", neighbour lists"
+            } else {
+                ""
+            },
+            match p.solver {
+                Solver::DeltaSph => "continuity + diffusion",
+                _ => "summation",
+            },
+            match p.solver {
+                Solver::Dfsph => "pressure solve",
+                _ =>
+                    if p.clamp_pressure {
+                        "equation of state (clamped at p >= 0), pressure force"
+                    } else {
+                        "equation of state, pressure force"
+                    },
+            },
+            g[0],
+            g[1],
+            if p.ramp_time > 0.0 {
+                format!(" ramped over {}", p.ramp_time)
+            } else {
+                String::new()
+            },
+            if p.viscosity > 0.0 {
+                format!(
+                    "nu = {} ({})",
+                    p.viscosity,
+                    match p.viscosity_form {
+                        ViscosityForm::Symmetric => "symmetric",
+                        ViscosityForm::Seed => "seed",
+                    }
+                )
+            } else {
+                "off".to_string()
+            },
+            if p.particle_shifting > 0.0 {
+                format!("A = {}", p.particle_shifting)
+            } else {
+                "off".to_string()
+            },
+        ));
+        line(format!(
+            "walls: {}",
+            if self.n_boundary() == 0 {
+                "none".to_string()
+            } else {
+                format!(
+                    "{} particles ({} moving), {} model, {}",
+                    self.n_boundary(),
+                    self.boundary.n_moving(),
+                    match (p.wall_model, p.solver) {
+                        (_, Solver::Dfsph) => "mirrored-pressure",
+                        (WallModel::Summation, _) => "summation",
+                        (WallModel::Adami, _) => "adami",
+                    },
+                    match p.wall_slip {
+                        WallSlip::NoSlip => "no-slip",
+                        WallSlip::FreeSlip => "free-slip",
+                    }
+                )
+            }
+        ));
+        line(format!(
+            "domain: {}; periodic: x {}, y {}",
+            match p.domain {
+                Some((lo, hi)) => format!("({}, {}) .. ({}, {})", lo[0], lo[1], hi[0], hi[1]),
+                None => "unbounded".to_string(),
+            },
+            on_off(p.periodic[0]),
+            on_off(p.periodic[1])
+        ));
+        line(match p.time_step {
+            TimeStep::Fixed => format!("time step: fixed, dt = {:e}", p.dt),
+            TimeStep::Adaptive => format!(
+                "time step: adaptive, {} x the smallest recommended limit, at most {:e} (last \
+                 step: {:e})",
+                p.dt_safety, p.dt, self.dt_now
+            ),
+        });
+        let limits = self.step_limits();
+        let (rec, rec_c) = limits.binding(&RECOMMENDED);
+        let (stab, stab_c) = limits.binding(&STABILITY);
+        let mut parts = Vec::new();
+        for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
+            let r = limits.limit(c, &RECOMMENDED);
+            if r.is_finite() {
+                parts.push(format!(
+                    "{} {r:.3e} (stability {:.3e}; {})",
+                    c.name(),
+                    limits.limit(c, &STABILITY),
+                    describe_condition(c, &limits)
+                ));
+            }
+        }
+        line(format!(
+            "time-step limits now (|v|max = {:.4}, |a|max = {:.4}): {}",
+            limits.max_speed,
+            limits.max_acceleration,
+            if parts.is_empty() {
+                "none binds".to_string()
+            } else {
+                parts.join("; ")
+            }
+        ));
+        if rec.is_finite() {
+            line(format!(
+                "binding: {} (recommended dt {rec:.3e}); {}: dt / stability limit = {:.2}",
+                rec_c.name(),
+                stab_c.name(),
+                self.dt_now / stab
+            ));
+        }
+        out
+    }
+
+    /// What the last step's pressure solve did (DFSPH).
+    pub fn solver_stats(&self) -> SolverStats {
+        self.stats
     }
 
     /// Advances `n` steps, stopping at the first error.
@@ -632,6 +1228,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
     }
 
+    /// Whether fluid densities are state carried across steps (delta-SPH) rather than
+    /// summed from positions.
+    fn density_is_state(&self) -> bool {
+        self.params.solver.evolves_density()
+    }
+
     /// Phase 1, neighbours: rebuilds the fluid grid and stores the fluid in grid order.
     /// (Phases are public for benchmarks; [`World::step`] runs them in order.)
     pub fn update_neighbors(&mut self) {
@@ -642,12 +1244,32 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.grid.permute(&f.v, &mut self.acc); // acc is free between steps
         std::mem::swap(&mut f.v, &mut self.acc);
         self.grid.permute_ids(&mut f.id);
+        // state that lives with the particle: delta-SPH's density, DFSPH's pressure
+        let scratch = &mut self.drho;
+        match self.params.solver {
+            Solver::DeltaSph => {
+                self.grid.permute(&f.rho, scratch);
+                std::mem::swap(&mut f.rho, scratch);
+            }
+            Solver::Dfsph => {
+                self.grid.permute(&f.pr, scratch);
+                std::mem::swap(&mut f.pr, scratch);
+            }
+            Solver::Wcsph => {}
+        }
         self.fresh = false;
     }
 
     /// Phase 2, density by summation, for the fluid and for the boundary particles within
     /// reach of it. Needs [`World::update_neighbors`] first.
     pub fn compute_density(&mut self) {
+        if self.density_is_state() {
+            // delta-SPH: the fluid's density is state; only the walls need theirs
+            let reach = self.fluid_reach();
+            self.boundary
+                .update_density(&self.kernel, self.mass, &self.fluid.x, &self.grid, reach);
+            return;
+        }
         let lists = if self.params.neighbor_lists {
             let stride = self.list_stride();
             self.lists.resize(self.fluid.x.len(), stride);
@@ -667,6 +1289,18 @@ impl<T: Real, K: Kernel> World<T, K> {
         let reach = self.fluid_reach();
         self.boundary
             .update_density(&self.kernel, self.mass, &self.fluid.x, &self.grid, reach);
+        if self.params.solver == Solver::Dfsph {
+            self.dfsph.alpha.resize(self.fluid.x.len(), T::ZERO);
+            dfsph::alpha(
+                &self.kernel,
+                self.mass,
+                &self.fluid.x,
+                &self.fluid.rho,
+                &self.grid,
+                self.boundary.view(),
+                &mut self.dfsph.alpha,
+            );
+        }
     }
 
     /// The box within which the fluid can have wall neighbours: its bounding box grown by the
@@ -697,6 +1331,10 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Phase 3, the equation of state for the fluid, then the walls' pressures (from their
     /// densities, or extrapolated from the fluid with the Adami model).
     pub fn compute_pressure(&mut self) {
+        if self.params.solver == Solver::Dfsph {
+            // DFSPH's pressure comes from its solve; walls mirror the fluid's
+            return;
+        }
         wcsph::equation_of_state(&self.eos, &self.fluid.rho, &mut self.fluid.pr);
         let (reach, g) = (self.fluid_reach(), self.body_acceleration());
         let fluid = self.fluid.view(&self.grid);
@@ -723,16 +1361,33 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// viscous term compiled out when nu = 0).
     pub fn compute_forces(&mut self) {
         let g = self.body_acceleration();
+        let mode = match self.params.solver {
+            Solver::Wcsph => ForceMode::Pressure,
+            Solver::Dfsph => ForceMode::NoPressure,
+            Solver::DeltaSph => {
+                let p = &self.params;
+                let c0 = p.resolved_sound_speed();
+                self.drho.resize(self.fluid.x.len(), T::ZERO);
+                let ga = p.body_acceleration(self.time);
+                let s = p.rest_density / (c0 * c0);
+                ForceMode::Continuity(Diffusion {
+                    scale: T::from_f64(2.0 * p.density_diffusion * p.h * c0 * self.mass.to_f64()),
+                    hydrostatic: vec_from::<T>([s * ga[0], s * ga[1]]),
+                })
+            }
+        };
         wcsph::forces(
             &self.kernel,
             self.mass,
             g,
             self.nu,
             self.params.viscosity_form,
+            mode,
             self.fluid.view(&self.grid),
             self.boundary.view(),
             self.params.neighbor_lists.then_some(&self.lists),
             &mut self.acc,
+            &mut self.drho,
         );
         if self.params.particle_shifting > 0.0 {
             self.shift.resize(self.fluid.x.len(), T::V::ZERO);
@@ -803,6 +1458,30 @@ impl<T: Real, K: Kernel> World<T, K> {
                 },
             });
         }
+        if self.params.solver.evolves_density() {
+            // rho' = rho + dt drho/dt, committed with the rest only if every density is valid
+            let dt = self.dt;
+            let bad = self
+                .drho
+                .par_iter_mut()
+                .zip(f.rho.par_iter())
+                .enumerate()
+                .with_min_len(1024)
+                .filter_map(|(i, (d, &r))| {
+                    *d = r + dt * *d;
+                    (!(d.is_finite() && *d > T::ZERO)).then_some(f.id[i])
+                })
+                .min();
+            if let Some(particle) = bad {
+                return Err(SphError::Divergence {
+                    step: self.steps + 1,
+                    time: self.time,
+                    particle: particle as usize,
+                    reason: "got a non-positive or non-finite density",
+                });
+            }
+            std::mem::swap(&mut f.rho, &mut self.drho);
+        }
         std::mem::swap(&mut f.x, &mut f.x_new);
         std::mem::swap(&mut f.v, &mut self.acc);
         let n = f.x.len();
@@ -810,7 +1489,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             .advance(self.dt, &self.kernel, self.mass, &self.eos, n);
         self.fresh = false;
         self.steps += 1;
-        self.advance_clock(self.params.dt);
+        self.advance_clock(self.dt_now);
         Ok(())
     }
 
@@ -850,9 +1529,10 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.time
     }
 
-    /// The time step.
+    /// The time step: the fixed one, or (adaptive) the last step's (before the first step,
+    /// the largest allowed).
     pub fn dt(&self) -> f64 {
-        self.params.dt
+        self.dt_now
     }
 
     /// Changes the time step for the following steps.
@@ -867,6 +1547,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         self.params.dt = dt;
         self.dt = t;
+        self.dt_now = dt;
         Ok(())
     }
 
@@ -1017,6 +1698,18 @@ impl<T: Real, K: Kernel> World<T, K> {
             } else {
                 f64::NEG_INFINITY
             })
+    }
+}
+
+/// The formula of a stability condition with its numbers.
+fn describe_condition(c: Condition, l: &StepLimits) -> String {
+    match c {
+        Condition::Acoustic => format!(
+            "h / (c0 + |v|max) with h = {}, c0 + |v|max = {:.4}",
+            l.h, l.signal_speed
+        ),
+        Condition::Viscous => format!("h^2 / nu with nu = {}", l.viscosity),
+        Condition::Force => format!("sqrt(h / |a|max) with |a|max = {:.4}", l.max_acceleration),
     }
 }
 

@@ -222,6 +222,8 @@ def test_sweep_on_a_local_dask_cluster(tmp_path):
     assert [r["run"] for r in got] == ["0", "1", "2"]
     assert [r["status"] for r in got] == ["ok", "ok", "error"]
     assert "DivergenceError" in got[2]["error"]
+    # the pre-flight check saw it coming and said so in the row, not on stderr
+    assert got[2]["warnings"] == "dt_above_limit" and got[0]["warnings"] == ""
     assert got[0]["world.viscosity"] == "0.0" and got[1]["world.viscosity"] == "0.08"
     assert int(got[0]["steps"]) == 40 and int(got[0]["n_fluid"]) == 1024
     assert float(got[0]["kinetic_energy"]) != float(got[1]["kinetic_energy"])

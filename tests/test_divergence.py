@@ -13,7 +13,9 @@ from sloshy import scenes
 
 
 def test_too_large_dt_raises_divergence_error_and_keeps_the_last_finite_state():
-    w = scenes.dam_break(res_x=16, res_y=12, fluid_width=6, fluid_height=6, dt=0.02)
+    w = scenes.dam_break(
+        res_x=16, res_y=12, fluid_width=6, fluid_height=6, dt=0.02, preflight="off"
+    )
     last = snapshot(w)
     with pytest.raises(sloshy.DivergenceError) as info:
         for _ in range(1000):
@@ -33,7 +35,9 @@ def test_too_large_dt_raises_divergence_error_and_keeps_the_last_finite_state():
 
 
 def test_step_n_stops_at_the_failed_step():
-    a = scenes.dam_break(res_x=16, res_y=12, fluid_width=6, fluid_height=6, dt=0.02)
+    a = scenes.dam_break(
+        res_x=16, res_y=12, fluid_width=6, fluid_height=6, dt=0.02, preflight="off"
+    )
     with pytest.raises(sloshy.DivergenceError) as info:
         a.step(10_000)
     assert a.steps == info.value.step - 1
@@ -41,7 +45,7 @@ def test_step_n_stops_at_the_failed_step():
 
 
 def test_leaving_the_domain_is_reported_with_the_particle():
-    w = sloshy.SphWorld(domain=(0, 0, 10, 10), viscosity=0.0)
+    w = sloshy.SphWorld(preflight="off", domain=(0, 0, 10, 10), viscosity=0.0)
     w.add_fluid([[5.0, 5.0], [5.0, 0.01], [9.0, 9.0]])
     with pytest.raises(sloshy.DivergenceError, match="fluid particle 1 left the domain") as info:
         w.step(100)
@@ -53,7 +57,7 @@ def test_leaving_the_domain_is_reported_with_the_particle():
 def test_non_finite_state_is_caught(precision, c0):
     # Ten particles packed 1e-3 apart compress to rho = 4.5 rho0; with this sound speed the
     # Tait pressure overflows to infinity, and so does the force.
-    w = sloshy.SphWorld(sound_speed=c0, precision=precision)
+    w = sloshy.SphWorld(preflight="off", sound_speed=c0, precision=precision)
     x = 1.0 + 1e-3 * np.stack([np.arange(10.0), np.zeros(10)], axis=1)
     w.add_fluid(x)
     assert np.isinf(w.pressures).any()
@@ -64,7 +68,7 @@ def test_non_finite_state_is_caught(precision, c0):
 
 
 def test_divergence_error_pickles_with_its_attributes():
-    w = sloshy.SphWorld(domain=(0, 0, 10, 10), viscosity=0.0)
+    w = sloshy.SphWorld(preflight="off", domain=(0, 0, 10, 10), viscosity=0.0)
     w.add_fluid([[5.0, 0.01]])
     with pytest.raises(sloshy.DivergenceError) as info:
         w.step(100)

@@ -36,7 +36,7 @@ def brute_force_pairs(x: np.ndarray, radius) -> set[tuple[int, int]]:
 def test_neighbour_relation_is_symmetric_and_exact(seed, nx, ny, jitter, h, precision, offset):
     rng = np.random.default_rng(seed)
     x = jittered_block(rng, nx, ny, 0.5, jitter) + offset
-    w = sloshy.SphWorld(h=h, spacing=0.5, precision=precision)
+    w = sloshy.SphWorld(preflight="off", h=h, spacing=0.5, precision=precision)
     w.add_fluid(x)
     pairs = {tuple(p) for p in w.neighbor_pairs().tolist()}
     assert pairs == {(j, i) for i, j in pairs}
@@ -47,7 +47,7 @@ def test_neighbour_relation_is_symmetric_and_exact(seed, nx, ny, jitter, h, prec
 
 def _free_blob(seed: int, nx: int, ny: int, jitter: float, **kw) -> sloshy.SphWorld:
     rng = np.random.default_rng(seed)
-    w = sloshy.SphWorld(gravity=(0.0, 0.0), sound_speed=40.0, **kw)
+    w = sloshy.SphWorld(preflight="off", gravity=(0.0, 0.0), sound_speed=40.0, **kw)
     x = jittered_block(rng, nx, ny, 0.5, jitter)
     w.add_fluid(x, rng.uniform(-1.0, 1.0, size=x.shape))
     return w
@@ -94,7 +94,7 @@ def test_seed_viscosity_form_is_not_antisymmetric():
 @given(seed=seeds, nx=sizes, ny=sizes, walls=st.booleans(), precision=precisions)
 def test_mass_is_conserved_exactly(seed, nx, ny, walls, precision):
     rng = np.random.default_rng(seed)
-    w = sloshy.SphWorld(precision=precision)
+    w = sloshy.SphWorld(preflight="off", precision=precision)
     if walls:
         w.add_boundary(sloshy.sample_box_walls((-1.0, -1.0), (nx * 0.5 + 2, 12.0), 0.5, 2))
     w.add_fluid(jittered_block(rng, nx, ny, 0.5, 0.2))
@@ -109,7 +109,7 @@ def test_mass_is_conserved_exactly(seed, nx, ny, walls, precision):
 @given(seed=seeds, nx=sizes, ny=sizes, precision=precisions)
 def test_boundary_particles_never_move(seed, nx, ny, precision):
     rng = np.random.default_rng(seed)
-    w = sloshy.SphWorld(precision=precision)
+    w = sloshy.SphWorld(preflight="off", precision=precision)
     walls = sloshy.sample_box_walls((-1.0, -1.0), (nx * 0.5 + 2, 10.0), 0.5, 2)
     walls = walls[rng.permutation(len(walls))]
     w.add_boundary(walls)
@@ -131,7 +131,7 @@ def _run(fluid, vel, walls, steps=15, **kw):
     # c0 = 40 (Mach ~ 0.05 for these velocities) instead of the seed's 980, so that jittered
     # starts relax gently instead of exploding, which would amplify round-off.
     kw.setdefault("sound_speed", 40.0)
-    w = sloshy.SphWorld(**kw)
+    w = sloshy.SphWorld(preflight="off", **kw)
     w.add_boundary(walls)
     w.add_fluid(fluid, vel)
     w.step(steps)

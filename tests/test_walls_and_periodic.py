@@ -80,7 +80,9 @@ def test_periodic_particles_wrap_and_interact_across_the_seam():
     v.add_fluid([[0.02, 0.5], [0.98, 0.5]])
     np.testing.assert_array_equal(v.neighbor_pairs(), [[0, 1], [1, 0]])
     # and they repel each other through it (unclamped pressure of a compressed pair)
-    u = _free(h=0.1, domain=(0.0, 0.0, 1.0, 1.0), periodic=(True, False), viscosity=0.0)
+    u = _free(
+        h=0.1, domain=(0.0, 0.0, 1.0, 1.0), periodic=(True, False), viscosity=0.0, preflight="off"
+    )
     u.add_fluid([[0.005, 0.5], [0.995, 0.5]] + [[0.005 + 0.001 * k, 0.5] for k in range(1, 8)])
     u.step(1)
     assert u.velocities[1, 0] < 0  # pushed left, away from the others across the seam

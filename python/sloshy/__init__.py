@@ -9,10 +9,20 @@ Example::
 """
 
 from . import scenes
-from ._core import DivergenceError, SphWorld, __version__, sample_box_walls, sample_lattice
+from ._core import (
+    DivergenceError,
+    PreflightError,
+    PreflightWarning,
+    SphWorld,
+    __version__,
+    sample_box_walls,
+    sample_lattice,
+)
 
 __all__ = [
     "DivergenceError",
+    "PreflightError",
+    "PreflightWarning",
     "SphWorld",
     "__version__",
     "sample_box_walls",

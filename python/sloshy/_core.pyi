@@ -7,7 +7,15 @@ from typing import Any, Literal, final
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["DivergenceError", "SphWorld", "__version__", "sample_box_walls", "sample_lattice"]
+__all__ = [
+    "DivergenceError",
+    "PreflightError",
+    "PreflightWarning",
+    "SphWorld",
+    "__version__",
+    "sample_box_walls",
+    "sample_lattice",
+]
 
 __version__: str
 
@@ -18,6 +26,14 @@ class DivergenceError(RuntimeError):
     time: float
     particle: int
     reason: str
+
+class PreflightWarning(UserWarning):
+    """A pre-flight check found a problem before the first step after a change."""
+
+class PreflightError(ValueError):
+    """The pre-flight checks found a problem (with preflight="error"); nothing was stepped."""
+
+    findings: list[tuple[str, str]]
 
 @final
 class SphWorld:
@@ -46,6 +62,14 @@ class SphWorld:
         wall_slip: Literal["no-slip", "free-slip"] = "no-slip",
         background_pressure: float = 0.0,
         particle_shifting: float = 0.0,
+        kernel: Literal["cubic_spline", "wendland_c2", "quintic_spline"] = "cubic_spline",
+        solver: Literal["wcsph", "delta_sph", "dfsph"] = "wcsph",
+        time_step: Literal["fixed", "adaptive"] = "fixed",
+        dt_safety: float = 1.0,
+        density_diffusion: float = 0.1,
+        density_tolerance: float = 0.001,
+        max_iterations: int = 100,
+        preflight: Literal["warn", "error", "off"] = "warn",
     ) -> SphWorld: ...
     def add_fluid(
         self, positions: npt.ArrayLike, velocities: npt.ArrayLike | None = None
@@ -71,6 +95,19 @@ class SphWorld:
         self, velocity: npt.ArrayLike, indices: npt.ArrayLike | None = None
     ) -> None: ...
     def step(self, n: int = 1) -> None: ...
+    def step_until(self, time: float) -> int: ...
+    def _set_densities(self, values: Any) -> None: ...
+    def _skip_preflight(self) -> None: ...
+    def check(self) -> list[tuple[str, str]]: ...
+    def describe(self) -> str: ...
+    def step_limits(self) -> dict[str, Any]: ...
+    def solver_stats(self) -> dict[str, Any]: ...
+    @property
+    def kernel(self) -> Literal["cubic_spline", "wendland_c2", "quintic_spline"]: ...
+    @property
+    def solver(self) -> Literal["wcsph", "delta_sph", "dfsph"]: ...
+    @property
+    def time_step(self) -> Literal["fixed", "adaptive"]: ...
     @property
     def positions(self) -> npt.NDArray[np.float64]: ...
     @property

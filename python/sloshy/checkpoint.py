@@ -22,8 +22,10 @@ FORMAT = 1
 
 
 def state(world: SphWorld) -> dict[str, Any]:
-    """Everything needed to rebuild `world`: parameters, particles, clock."""
-    return {
+    """Everything needed to rebuild `world`: parameters, particles, clock (and, for
+    solver="delta_sph", the densities, which are state there)."""
+    extra = {"densities": world.densities} if world.solver == "delta_sph" else {}
+    return extra | {
         "format": FORMAT,
         "version": __version__,
         "parameters": world.parameters(),
@@ -50,7 +52,13 @@ def from_state(s: dict[str, Any]) -> SphWorld:
         )
     if len(s["positions"]):
         world.add_fluid(s["positions"], s["velocities"])
+    if "densities" in s:
+        world._set_densities(np.asarray(s["densities"], dtype=float))
     world._set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
+    if int(s["steps"]) > 0:
+        # the pre-flight checks are for a scene's start; a run in progress passed them (and
+        # a splash may well hold particles closer than half a spacing)
+        world._skip_preflight()
     return world
 
 

@@ -61,60 +61,79 @@ def _set(spec: dict, key: str, value: Any) -> None:
         entries[int(index)][name] = value
 
 
-def run_one(config: dict[str, Any]) -> dict[str, Any]:
-    """Builds and runs one configuration; never raises (a failure becomes the row's error)."""
+def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
+    """Builds and runs one configuration, filling `row`; raises on failure."""
     import numpy as np
 
-    row: dict[str, Any] = {"run": config["run"], **config["overrides"]}
+    if config["builtin"] is not None:
+        builder, _, _ = BUILTIN[config["builtin"]]
+        kwargs = {k.split(".", 1)[1]: v for k, v in config["overrides"].items()}
+        kwargs.setdefault("threads", 1)
+        world = builder(**kwargs)
+    else:
+        spec = copy.deepcopy(config["spec"])
+        for k, v in config["overrides"].items():
+            _set(spec, k, v)
+        spec.setdefault("world", {}).setdefault("threads", 1)
+        world, _ = build(spec, name=config["scene_name"])
+    # the pre-flight checks, run here (thread-safe, unlike catching warnings) into the row
+    row["warnings"] = "; ".join(code for code, _ in world.check())
+    world._skip_preflight()
+    adaptive = world.time_step == "adaptive" and config.get("steps") is None
+    if config.get("steps") is not None:
+        total = int(config["steps"])
+    else:
+        total = max(0, round(float(config["until"]) / world.dt))
+
+    def advance(k: int, frame: int, frames: int) -> None:
+        # fixed dt: k steps; adaptive dt: up to the frame's time (steps vary in size)
+        if adaptive:
+            world.step_until(float(config["until"]) * frame / frames)
+        else:
+            world.step(k)
+
+    if config.get("frames"):
+        from . import io
+
+        frames = Path(config["frames"]) / f"run_{config['run']:05d}"
+        row["frames"] = str(frames)
+        every = int(config.get("every") or max(1, total // 100))
+        n_frames = -(-total // every)
+        with io.writer(frames, config.get("format", "npz")) as out:
+            out.write(world)
+            done = 0
+            for frame in range(1, n_frames + 1):
+                k = min(every, total - done)
+                advance(k, frame, n_frames)
+                done += k
+                out.write(world)
+    else:
+        advance(total, 1, 1)
+    x = world.positions
+    row.update(
+        {
+            "status": "ok",
+            "error": "",
+            "n_fluid": world.n_fluid,
+            "n_boundary": world.n_boundary,
+            "steps": world.steps,
+            "sim_time": world.time,
+            "kinetic_energy": world.kinetic_energy(),
+            "max_density_error": world.max_density_error(),
+            "front_x": float(x[:, 0].max()) if len(x) else float("nan"),
+            "mean_y": float(x[:, 1].mean()) if len(x) else float("nan"),
+            "finite": bool(np.isfinite(x).all()),
+        }
+    )
+
+
+def run_one(config: dict[str, Any]) -> dict[str, Any]:
+    """Builds and runs one configuration; never raises (a failure becomes the row's error).
+    The pre-flight findings go to the row's "warnings" column (their codes), not to stderr."""
+    row: dict[str, Any] = {"run": config["run"], **config["overrides"], "warnings": ""}
     start = time.perf_counter()
     try:
-        if config["builtin"] is not None:
-            builder, _, _ = BUILTIN[config["builtin"]]
-            kwargs = {k.split(".", 1)[1]: v for k, v in config["overrides"].items()}
-            kwargs.setdefault("threads", 1)
-            world = builder(**kwargs)
-        else:
-            spec = copy.deepcopy(config["spec"])
-            for k, v in config["overrides"].items():
-                _set(spec, k, v)
-            spec.setdefault("world", {}).setdefault("threads", 1)
-            world, _ = build(spec, name=config["scene_name"])
-        if config.get("steps") is not None:
-            total = int(config["steps"])
-        else:
-            total = max(0, round(float(config["until"]) / world.dt))
-        if config.get("frames"):
-            from . import io
-
-            frames = Path(config["frames"]) / f"run_{config['run']:05d}"
-            row["frames"] = str(frames)
-            every = int(config.get("every") or max(1, total // 100))
-            with io.writer(frames, config.get("format", "npz")) as out:
-                out.write(world)
-                done = 0
-                while done < total:
-                    k = min(every, total - done)
-                    world.step(k)
-                    done += k
-                    out.write(world)
-        else:
-            world.step(total)
-        x = world.positions
-        row.update(
-            {
-                "status": "ok",
-                "error": "",
-                "n_fluid": world.n_fluid,
-                "n_boundary": world.n_boundary,
-                "steps": world.steps,
-                "sim_time": world.time,
-                "kinetic_energy": world.kinetic_energy(),
-                "max_density_error": world.max_density_error(),
-                "front_x": float(x[:, 0].max()) if len(x) else float("nan"),
-                "mean_y": float(x[:, 1].mean()) if len(x) else float("nan"),
-                "finite": bool(np.isfinite(x).all()),
-            }
-        )
+        _execute(config, row)
     except Exception as e:  # a failed run is reported, and the others go on
         row.update({"status": "error", "error": f"{type(e).__name__}: {e}"})
     row["wall_s"] = time.perf_counter() - start

@@ -1,0 +1,188 @@
+//! Divergence-free SPH (Bender & Koschier 2015, "Divergence-free smoothed particle
+//! hydrodynamics", Proc. ACM SIGGRAPH/Eurographics SCA; 2017, IEEE TVCG 23): an implicit
+//! incompressible solver. Two pressure solves per step keep the density error and the velocity
+//! divergence below a tolerance, so the time step is bounded by the flow speed (CFL with |v|
+//! instead of the sound speed) rather than a numerical sound speed.
+//!
+//! With kappa_i the stiffness of particle i and k_i = kappa_i / rho_i, the pressure
+//! acceleration is
+//!
+//!   a_i = -m0 sum_j (k_i + k_j) grad W_ij - m0 sum_b k_i grad W_ib
+//!
+//! (walls mirror the fluid particle's pressure, Akinci et al. 2012 with wall mass m0), and
+//! one Jacobi-style update sets
+//!
+//!   kappa_i = (rho*_i - rho0) / dt^2 alpha_i      (density solve, rho* = rho + dt Drho/Dt)
+//!   kappa_i = (Drho_i/Dt) / dt alpha_i            (divergence solve),
+//!   alpha_i = rho_i / (|sum_j m0 grad W_ij|^2 + sum_(j fluid) |m0 grad W_ij|^2),
+//!
+//! the sum in the first term over fluid and wall neighbours, which makes the update exact for
+//! particle i when its neighbours' stiffness is held fixed (Bender & Koschier 2017, eq. 8-10).
+//! Only compression is corrected (kappa >= 0), so free surfaces need no special treatment.
+//! Every function here is gather-style and deterministic for any thread count.
+
+use crate::grid::CellGrid;
+use crate::kernel::{Kernel, SmoothingKernel};
+use crate::real::{Real, Vector};
+use crate::solver::wcsph::{for_each_neighbor_any, BoundaryView};
+use rayon::prelude::*;
+
+const MIN_LEN: usize = 256;
+
+/// The DFSPH factor alpha_i (module docs) for every fluid particle; 0 for a particle without
+/// neighbours (nothing can compress it).
+pub fn alpha<T: Real, K: Kernel>(
+    kernel: &SmoothingKernel<T, K>,
+    mass: T,
+    x: &[T::V],
+    rho: &[T],
+    grid: &CellGrid<T>,
+    boundary: Option<BoundaryView<'_, T>>,
+    out: &mut [T],
+) {
+    let r2max = kernel.support_sq();
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, a)| {
+            let xi = x[i];
+            let mut sum = T::V::ZERO;
+            let mut sum_sq = T::ZERO;
+            for_each_neighbor_any(grid, x, xi, r2max, |_, xij, r2| {
+                if r2 > T::ZERO {
+                    let g = kernel.grad(xij, r2.sqrt()) * mass;
+                    sum += g;
+                    sum_sq += g.length_squared();
+                }
+            });
+            if let Some(b) = boundary.filter(|b| b.near(xi)) {
+                for_each_neighbor_any(b.grid, b.x, xi, r2max, |_, xij, r2| {
+                    if r2 > T::ZERO {
+                        sum += kernel.grad(xij, r2.sqrt()) * mass;
+                    }
+                });
+            }
+            let denom = sum.length_squared() + sum_sq;
+            *a = if denom > T::ZERO && denom.is_finite() {
+                rho[i] / denom
+            } else {
+                T::ZERO
+            };
+        });
+}
+
+/// The density rate Drho_i/Dt = m0 sum_j (v*_i - v*_j) . grad W_ij for the predicted
+/// velocities v* = v + dt acc (walls: their prescribed velocity), written to `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn density_rate<T: Real, K: Kernel>(
+    kernel: &SmoothingKernel<T, K>,
+    mass: T,
+    x: &[T::V],
+    v: &[T::V],
+    acc: &[T::V],
+    dt: T,
+    grid: &CellGrid<T>,
+    boundary: Option<BoundaryView<'_, T>>,
+    out: &mut [T],
+) {
+    let r2max = kernel.support_sq();
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, d)| {
+            let xi = x[i];
+            let vi = v[i] + acc[i] * dt;
+            let mut sum = T::ZERO;
+            for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
+                if r2 > T::ZERO {
+                    let vj = v[j] + acc[j] * dt;
+                    sum += (vi - vj).dot(kernel.grad(xij, r2.sqrt()));
+                }
+            });
+            if let Some(b) = boundary.filter(|b| b.near(xi)) {
+                for_each_neighbor_any(b.grid, b.x, xi, r2max, |j, xij, r2| {
+                    if r2 > T::ZERO {
+                        sum += (vi - b.vel[j]).dot(kernel.grad(xij, r2.sqrt()));
+                    }
+                });
+            }
+            *d = mass * sum;
+        });
+}
+
+/// Adds the pressure acceleration of stiffnesses `k` (k_i = kappa_i / rho_i, module docs) to
+/// `acc`.
+pub fn add_pressure_acceleration<T: Real, K: Kernel>(
+    kernel: &SmoothingKernel<T, K>,
+    mass: T,
+    x: &[T::V],
+    k: &[T],
+    grid: &CellGrid<T>,
+    boundary: Option<BoundaryView<'_, T>>,
+    acc: &mut [T::V],
+) {
+    let r2max = kernel.support_sq();
+    acc.par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, a)| {
+            let (xi, ki) = (x[i], k[i]);
+            let mut sum = T::V::ZERO;
+            for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
+                if r2 > T::ZERO && ki + k[j] != T::ZERO {
+                    sum += kernel.grad(xij, r2.sqrt()) * (ki + k[j]);
+                }
+            });
+            if ki != T::ZERO {
+                if let Some(b) = boundary.filter(|b| b.near(xi)) {
+                    for_each_neighbor_any(b.grid, b.x, xi, r2max, |_, xij, r2| {
+                        if r2 > T::ZERO {
+                            sum += kernel.grad(xij, r2.sqrt()) * ki;
+                        }
+                    });
+                }
+            }
+            *a += sum * (-mass);
+        });
+}
+
+/// The stiffness update of one iteration, in place: from the density rates `rate`, sets
+/// k_i = kappa_i / rho_i and returns the mean over particles of the error the update corrects, relative to rho0: for the
+/// density solve max(rho*_i - rho0, 0) / rho0 with rho*_i = rho_i + dt rate_i, for the
+/// divergence solve max(rate_i, 0) dt / rho0. Deterministic (fixed-order sum).
+#[allow(clippy::too_many_arguments)]
+pub fn stiffness<T: Real>(
+    density_solve: bool,
+    rho0: T,
+    dt: T,
+    rho: &[T],
+    alpha: &[T],
+    rate: &[T],
+    k: &mut [T],
+) -> f64 {
+    let inv_dt2 = T::ONE / (dt * dt);
+    let err_of = |i: usize| -> T {
+        if density_solve {
+            (rho[i] + dt * rate[i] - rho0).max(T::ZERO)
+        } else {
+            (dt * rate[i]).max(T::ZERO)
+        }
+    };
+    k.par_iter_mut()
+        .enumerate()
+        .with_min_len(4 * MIN_LEN)
+        .for_each(|(i, ki)| *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i]);
+    let n = rho.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let partial: Vec<f64> = (0..n.div_ceil(4096))
+        .into_par_iter()
+        .map(|c| {
+            (c * 4096..((c + 1) * 4096).min(n))
+                .map(|i| err_of(i).to_f64())
+                .sum::<f64>()
+        })
+        .collect();
+    partial.iter().sum::<f64>() / (n as f64 * rho0.to_f64())
+}
