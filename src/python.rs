@@ -1165,16 +1165,17 @@ impl SphWorld {
     /// "binding" (the condition with the smallest limit), "recommended_dt", "stable_dt",
     /// "max_speed" and "max_acceleration".
     fn step_limits<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        use crate::stability::{Condition, RECOMMENDED, STABILITY};
+        use crate::stability::{stability_coefficients, Condition, RECOMMENDED};
         let l = self.run(py, |world| with!(world, w => w.step_limits()))?;
+        let stab = stability_coefficients(with!(&self.world, w => w.params().solver));
         let d = pyo3::types::PyDict::new(py);
         for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
-            d.set_item(c.name(), (l.limit(c, &RECOMMENDED), l.limit(c, &STABILITY)))?;
+            d.set_item(c.name(), (l.limit(c, &RECOMMENDED), l.limit(c, &stab)))?;
         }
         let (rec, cond) = l.binding(&RECOMMENDED);
         d.set_item("binding", cond.name())?;
         d.set_item("recommended_dt", rec)?;
-        d.set_item("stable_dt", l.binding(&STABILITY).0)?;
+        d.set_item("stable_dt", l.binding(&stab).0)?;
         d.set_item("max_speed", l.max_speed)?;
         d.set_item("max_acceleration", l.max_acceleration)?;
         Ok(d)

@@ -15,13 +15,15 @@
 //! bound nu dt / h^2 <= 1/4 of forward Euler in 2D, and a force step that moves a particle at
 //! rest by at most h / 2 (a dt^2 / 2 <= h / 2, so dt <= sqrt(h / a)). A fixed dt above a
 //! stability limit is reported before the first step. The seed's dam break runs at a Courant
-//! number of 0.98 (2.45 times the recommended CFL limit) and was measured stable up to about
-//! 2.2 (tests/test_stability.py sweeps dt across the limit for each solver).
+//! number of 0.98 (2.45 times the recommended CFL limit) and was measured stable up to 2.0
+//! (tests/test_stability.py sweeps dt across the limit for each solver; see
+//! [`stability_coefficients`] for the solvers' measured limits).
 
 use crate::boundary::Boundary;
 use crate::grid::CellGrid;
 use crate::real::{Real, Vector};
 use crate::solver::wcsph::{for_each_neighbor_any, BoundaryView};
+use crate::solver::Solver;
 use rayon::prelude::*;
 
 /// Recommended coefficients (Monaghan 1992, Morris et al. 1997): acoustic, viscous, force.
@@ -29,6 +31,18 @@ pub const RECOMMENDED: [f64; 3] = [0.4, 0.125, 0.25];
 /// Stability-limit coefficients: Courant number 1, diffusion number 1/4, force displacement
 /// h / 2.
 pub const STABILITY: [f64; 3] = [1.0, 0.25, 1.0];
+
+/// The stability-limit coefficients of `solver`: [`STABILITY`], except delta-SPH's acoustic
+/// one, 0.8: its density diffusion (an explicit diffusion with coefficient delta h c0) fails
+/// first, measured in the seed's dam break stable at a Courant number of 0.8 and diverging at
+/// 0.9 (WCSPH: stable to 2.0, diverging at 2.5; DFSPH, whose signal speed is |v|max: stable at
+/// 0.4, diverging at 0.8; tests/test_stability.py).
+pub fn stability_coefficients(solver: Solver) -> [f64; 3] {
+    match solver {
+        Solver::DeltaSph => [0.8, STABILITY[1], STABILITY[2]],
+        Solver::Wcsph | Solver::Dfsph => STABILITY,
+    }
+}
 
 /// Which condition a limit comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

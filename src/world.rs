@@ -12,7 +12,7 @@ use crate::solver::wcsph::{
     self, Diffusion, Fault, FluidView, ForceMode, NeighborLists, Tait, ViscosityForm,
 };
 use crate::solver::Solver;
-use crate::stability::{self, Condition, Finding, StepLimits, RECOMMENDED, STABILITY};
+use crate::stability::{self, Condition, Finding, StepLimits, RECOMMENDED};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -416,6 +416,9 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     dt: T,
     domain: Option<Aabb<T>>,
     fluid: Fluid<T>,
+    /// Where local coordinates are 0: in f32 the domain's lower corner, else (0, 0).
+    /// Positions are stored as x - origin and reported as local + origin, in f64.
+    origin: [f64; 2],
     /// The time step of the next (adaptive: the last) step, in f64.
     dt_now: f64,
     /// Density rates of the continuity equation (delta-SPH; empty otherwise), then the new
@@ -499,7 +502,20 @@ impl<T: Real, K: Kernel> World<T, K> {
             }
         }
         let support = kernel.support();
-        let periods = params.periods();
+        // f32 positions are stored relative to the domain's lower corner, so that precision
+        // is spent on the scene and not on its offset (24 bits at 1e6 from 0 would resolve
+        // only 0.06). f64 keeps absolute coordinates: 53 bits resolve 1e-10 at 1e6, and
+        // positions then come back bitwise as given (and checkpoints resume bitwise).
+        let origin = match params.domain {
+            Some((lo, _)) if T::NAME == "f32" => lo,
+            _ => [0.0, 0.0],
+        };
+        let mut periods = params.periods();
+        for (axis, p) in periods.iter_mut().enumerate() {
+            if let Some((lo, _)) = p {
+                *lo -= origin[axis];
+            }
+        }
         let mut grid = CellGrid::new(support);
         for (axis, p) in periods.iter().enumerate() {
             if let Some((lo, period)) = p {
@@ -525,7 +541,8 @@ impl<T: Real, K: Kernel> World<T, K> {
             stats: SolverStats::default(),
             domain: params
                 .domain
-                .map(|(lo, hi)| Aabb::new(vec_from::<T>(lo), vec_from::<T>(hi))),
+                .map(|(lo, hi)| Aabb::new(local::<T>(lo, origin), local::<T>(hi, origin))),
+            origin,
             fluid: Fluid::default(),
             acc: Vec::new(),
             shift: Vec::new(),
@@ -541,15 +558,32 @@ impl<T: Real, K: Kernel> World<T, K> {
         })
     }
 
-    /// Checks that `points` are finite, representable and inside the domain.
+    /// `p` in local coordinates.
+    fn local(&self, p: [f64; 2]) -> T::V {
+        local::<T>(p, self.origin)
+    }
+
+    /// Local `x` in global coordinates (f64).
+    fn global(&self, x: T::V) -> [f64; 2] {
+        let l = vec_to::<T>(x);
+        [l[0] + self.origin[0], l[1] + self.origin[1]]
+    }
+
+    /// Checks that `points` (positions, in local coordinates, or velocities) are finite,
+    /// representable and (with `in_domain`) inside the domain.
     fn check_points(
         &self,
         name: &'static str,
         points: &[[f64; 2]],
+        is_position: bool,
         in_domain: bool,
     ) -> Result<(), SphError> {
         for (k, p) in points.iter().enumerate() {
-            let q = vec_from::<T>(*p);
+            let q = if is_position {
+                self.local(*p)
+            } else {
+                vec_from::<T>(*p)
+            };
             if !(p[0].is_finite() && p[1].is_finite() && q.is_finite()) {
                 return Err(SphError::invalid(
                     name,
@@ -562,8 +596,8 @@ impl<T: Real, K: Kernel> World<T, K> {
                         name,
                         format!(
                             "row {k} = {p:?} is outside the domain {:?} .. {:?}",
-                            vec_to::<T>(d.lo),
-                            vec_to::<T>(d.hi)
+                            self.global(d.lo),
+                            self.global(d.hi)
                         ),
                     ));
                 }
@@ -593,9 +627,9 @@ impl<T: Real, K: Kernel> World<T, K> {
                 format!("a world holds at most {MAX_PARTICLES} fluid particles"),
             ));
         }
-        self.check_points("positions", positions, true)?;
+        self.check_points("positions", positions, true, true)?;
         if let Some(v) = velocities {
-            self.check_points("velocities", v, false)?;
+            self.check_points("velocities", v, false, false)?;
         }
         let n0 = self.n_fluid();
         let n = n0 + positions.len();
@@ -604,12 +638,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         } else {
             T::ZERO
         };
-        let periods = self.periods;
+        let (periods, origin) = (self.periods, self.origin);
         let f = &mut self.fluid;
         f.x.extend(
             positions
                 .iter()
-                .map(|&p| wrap::<T>(vec_from::<T>(p), &periods)),
+                .map(|&p| wrap::<T>(local::<T>(p, origin), &periods)),
         );
         match velocities {
             Some(v) => f.v.extend(v.iter().map(|&p| vec_from::<T>(p))),
@@ -667,20 +701,20 @@ impl<T: Real, K: Kernel> World<T, K> {
                 ),
             ));
         }
-        self.check_points("velocity", velocities, false)?;
+        self.check_points("velocity", velocities, false, false)?;
         if self.n_boundary() + positions.len() > MAX_PARTICLES {
             return Err(SphError::invalid(
                 "positions",
                 format!("a world holds at most {MAX_PARTICLES} boundary particles"),
             ));
         }
-        self.check_points("positions", positions, false)?;
+        self.check_points("positions", positions, true, false)?;
         let n0 = self.n_boundary();
         if !positions.is_empty() {
-            let periods = self.periods;
+            let (periods, origin) = (self.periods, self.origin);
             let pts: Vec<T::V> = positions
                 .iter()
-                .map(|&p| wrap::<T>(vec_from::<T>(p), &periods))
+                .map(|&p| wrap::<T>(local::<T>(p, origin), &periods))
                 .collect();
             let vel: Vec<T::V> = velocities.iter().map(|&v| vec_from::<T>(v)).collect();
             self.boundary.extend(
@@ -730,7 +764,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         ids: Option<&[usize]>,
         velocity: [f64; 2],
     ) -> Result<(), SphError> {
-        self.check_points("velocity", &[velocity], false)?;
+        self.check_points("velocity", &[velocity], false, false)?;
         if let Some(bad) = ids.and_then(|ids| ids.iter().find(|&&i| i >= self.n_boundary())) {
             return Err(SphError::invalid(
                 "indices",
@@ -1014,24 +1048,59 @@ impl<T: Real, K: Kernel> World<T, K> {
             self.params.resolved_spacing(),
         );
         if self.params.time_step == TimeStep::Fixed && !self.fluid.x.is_empty() {
-            let limits = self.step_limits();
-            let (limit, condition) = limits.binding(&STABILITY);
+            let mut limits = self.step_limits();
+            // the flow to come: at least the free-fall speed of the fluid's height along g
+            let fall = self.free_fall_speed();
+            if fall > limits.max_speed {
+                limits.signal_speed += fall - limits.max_speed;
+                limits.max_speed = fall;
+            }
+            let coef = stability::stability_coefficients(self.params.solver);
+            let (limit, condition) = limits.binding(&coef);
             if self.params.dt > limit {
                 let (recommended, _) = limits.binding(&RECOMMENDED);
                 out.push(Finding {
                     code: "dt_above_limit",
                     message: format!(
-                        "dt = {:e} is above the {} stability limit {limit:.3e} ({}); the \
-                         largest safe dt is about {limit:.3e}, the recommended one \
-                         {recommended:.3e}; or pass time_step=\"adaptive\"",
+                        "dt = {:e} is above the {} stability limit of solver {} ({limit:.3e} = \
+                         {} x {}, with |v|max = {:.4}, at least the free-fall speed \
+                         sqrt(2 |g| H) of the fluid's height); the largest safe dt is about \
+                         {limit:.3e}, the recommended one {recommended:.3e}; or pass \
+                         time_step=\"adaptive\"",
                         self.params.dt,
                         condition.name(),
+                        self.params.solver.name(),
+                        coef[condition as usize],
                         describe_condition(condition, &limits),
+                        limits.max_speed,
                     ),
                 });
             }
         }
         out
+    }
+
+    /// sqrt(2 |g| H), H the fluid's extent along the body acceleration (0 without either).
+    fn free_fall_speed(&self) -> f64 {
+        let g = self.params.body_acceleration(f64::INFINITY);
+        let gn = g[0].hypot(g[1]);
+        if gn == 0.0 || self.fluid.x.is_empty() {
+            return 0.0;
+        }
+        let (lo, hi) = self
+            .fluid
+            .x
+            .par_iter()
+            .map(|x| {
+                let p = vec_to::<T>(*x);
+                let d = -(p[0] * g[0] + p[1] * g[1]) / gn;
+                (d, d)
+            })
+            .reduce(
+                || (f64::INFINITY, f64::NEG_INFINITY),
+                |a, b| (a.0.min(b.0), a.1.max(b.1)),
+            );
+        (2.0 * gn * (hi - lo)).sqrt()
     }
 
     /// A description of the world: solver, kernel, precision, the phases that run and those
@@ -1170,8 +1239,9 @@ impl<T: Real, K: Kernel> World<T, K> {
             ),
         });
         let limits = self.step_limits();
+        let coef = stability::stability_coefficients(p.solver);
         let (rec, rec_c) = limits.binding(&RECOMMENDED);
-        let (stab, stab_c) = limits.binding(&STABILITY);
+        let (stab, stab_c) = limits.binding(&coef);
         let mut parts = Vec::new();
         for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
             let r = limits.limit(c, &RECOMMENDED);
@@ -1179,7 +1249,7 @@ impl<T: Real, K: Kernel> World<T, K> {
                 parts.push(format!(
                     "{} {r:.3e} (stability {:.3e}; {})",
                     c.name(),
-                    limits.limit(c, &STABILITY),
+                    limits.limit(c, &coef),
                     describe_condition(c, &limits)
                 ));
             }
@@ -1579,7 +1649,7 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// Fluid positions, in insertion order.
     pub fn positions(&self) -> Vec<[f64; 2]> {
-        to_insertion_order(&self.fluid.id, &self.fluid.x, vec_to::<T>)
+        to_insertion_order(&self.fluid.id, &self.fluid.x, |x| self.global(x))
     }
 
     /// Fluid velocities, in insertion order.
@@ -1607,7 +1677,12 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// Boundary positions, in insertion order.
     pub fn boundary_positions(&self) -> Vec<[f64; 2]> {
-        self.boundary.positions()
+        let o = self.origin;
+        self.boundary
+            .positions()
+            .into_iter()
+            .map(|p| [p[0] + o[0], p[1] + o[1]])
+            .collect()
     }
 
     /// Prescribed wall velocities, in insertion order.
@@ -1699,6 +1774,11 @@ impl<T: Real, K: Kernel> World<T, K> {
                 f64::NEG_INFINITY
             })
     }
+}
+
+/// `p` in local coordinates (relative to `origin`), rounded to precision T once.
+fn local<T: Real>(p: [f64; 2], origin: [f64; 2]) -> T::V {
+    vec_from::<T>([p[0] - origin[0], p[1] - origin[1]])
 }
 
 /// The formula of a stability condition with its numbers.
