@@ -322,13 +322,6 @@ impl Params {
                 format!("must be in 1 ..= 100000, got {}", self.max_iterations),
             ));
         }
-        if self.solver == Solver::Dfsph && self.wall_model == WallModel::Adami {
-            return Err(SphError::invalid(
-                "wall_model",
-                "\"adami\" extrapolates a Tait pressure, which the dfsph solver does not have; \
-                 dfsph mirrors each fluid particle's pressure onto the walls: use \"summation\"",
-            ));
-        }
         if !(self.ramp_time.is_finite() && self.ramp_time >= 0.0) {
             return Err(SphError::invalid(
                 "ramp_time",
@@ -940,7 +933,10 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// solve's accumulated stiffness is the reported pressure.
     fn pressure_solve(&mut self) {
         let n = self.fluid.x.len();
-        let rho0 = T::from_f64(self.params.rest_density);
+        // incompressible means "at the density a full lattice sums to": rho0 itself is off
+        // by the kernel's lattice error (+0.34 % for the cubic spline at h = 1.5 dx, +0.09 % at h = dx), which a
+        // closed box could never reach, so the solve would push forever
+        let rho0 = T::from_f64(self.lattice_density());
         let tol = self.params.density_tolerance;
         let max_it = self.params.max_iterations;
         let dt = self.dt;
@@ -968,7 +964,7 @@ impl<T: Real, K: Kernel> World<T, K> {
                 bview,
                 &mut st.rate,
             );
-            let err = dfsph::stiffness(false, rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            let err = dfsph::divergence_stiffness(rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
             if err <= tol {
                 break;
             }
@@ -992,9 +988,25 @@ impl<T: Real, K: Kernel> World<T, K> {
             .zip(st.acc_div.par_iter())
             .with_min_len(1024)
             .for_each(|(a, &d)| *a += d);
-        // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc
-        f.pr.clear();
+        // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc, warm-started from the last
+        // step's pressure (kept in pr, which moves with the particles)
         f.pr.resize(n, T::ZERO);
+        let half = T::from_f64(0.5);
+        f.pr.par_iter_mut()
+            .with_min_len(1024)
+            .for_each(|p| *p *= half);
+        if f.pr.iter().any(|&p| p != T::ZERO) {
+            dfsph::add_pressure_acceleration(
+                &self.kernel,
+                self.mass,
+                &f.x,
+                &f.pr,
+                &self.grid,
+                bview,
+                &mut self.acc,
+            );
+        }
+        let mut last_err = f64::INFINITY;
         loop {
             dfsph::density_rate(
                 &self.kernel,
@@ -1007,13 +1019,23 @@ impl<T: Real, K: Kernel> World<T, K> {
                 bview,
                 &mut st.rate,
             );
-            let err = dfsph::stiffness(true, rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            let err = dfsph::density_stiffness(
+                rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
+            );
             stats.density_error = err;
-            if err <= tol {
-                break;
-            }
-            if stats.density_iterations >= max_it {
-                stats.converged = false;
+            // stagnation: an error the pressure cannot remove (the summation density of a
+            // sheared lattice varies by ~0.1 % with no compression at all) would otherwise
+            // build pressure for max_iterations and wreck the flow
+            let stalled = err > 0.99 * last_err;
+            last_err = err;
+            let stop = err <= tol || stalled || stats.density_iterations >= max_it;
+            if stop {
+                stats.converged &= err <= tol;
+                // the correction just computed is not applied: take it back out of pr
+                f.pr.par_iter_mut()
+                    .zip(st.k.par_iter())
+                    .with_min_len(1024)
+                    .for_each(|(p, &k)| *p -= k);
                 break;
             }
             dfsph::add_pressure_acceleration(
@@ -1025,10 +1047,6 @@ impl<T: Real, K: Kernel> World<T, K> {
                 bview,
                 &mut self.acc,
             );
-            f.pr.par_iter_mut()
-                .zip(st.k.par_iter())
-                .with_min_len(1024)
-                .for_each(|(p, &k)| *p += k);
             stats.density_iterations += 1;
         }
         self.stats = stats;
@@ -1210,7 +1228,8 @@ impl<T: Real, K: Kernel> World<T, K> {
                     self.n_boundary(),
                     self.boundary.n_moving(),
                     match (p.wall_model, p.solver) {
-                        (_, Solver::Dfsph) => "mirrored-pressure",
+                        (WallModel::Summation, Solver::Dfsph) => "mirrored-pressure",
+                        (WallModel::Adami, Solver::Dfsph) => "mirrored-pressure, adami velocity",
                         (WallModel::Summation, _) => "summation",
                         (WallModel::Adami, _) => "adami",
                     },
@@ -1402,7 +1421,14 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// densities, or extrapolated from the fluid with the Adami model).
     pub fn compute_pressure(&mut self) {
         if self.params.solver == Solver::Dfsph {
-            // DFSPH's pressure comes from its solve; walls mirror the fluid's
+            // DFSPH's pressure comes from its solve and walls mirror the fluid's; the Adami
+            // model still extrapolates the walls' velocity for the no-slip viscous term
+            if self.params.wall_model == WallModel::Adami {
+                let (reach, g) = (self.fluid_reach(), self.body_acceleration());
+                let fluid = self.fluid.view(&self.grid);
+                self.boundary
+                    .update_pressure(&self.kernel, &self.eos, fluid, reach, g);
+            }
             return;
         }
         wcsph::equation_of_state(&self.eos, &self.fluid.rho, &mut self.fluid.pr);

@@ -7,18 +7,26 @@
 //! With kappa_i the stiffness of particle i and k_i = kappa_i / rho_i, the pressure
 //! acceleration is
 //!
-//!   a_i = -m0 sum_j (k_i + k_j) grad W_ij - m0 sum_b k_i grad W_ib
+//!   a_i = -m0 sum_j (k_i + k_j) grad W_ij - m0 sum_b 2 k_i grad W_ib
 //!
-//! (walls mirror the fluid particle's pressure, Akinci et al. 2012 with wall mass m0), and
+//! (walls mirror the fluid particle's pressure, k_b = k_i, as in Akinci et al. 2012 with wall
+//! mass m0; with k_i alone a resting column's bottom row carries twice the hydrostatic
+//! pressure, measured), and
 //! one Jacobi-style update sets
 //!
 //!   kappa_i = (rho*_i - rho0) / dt^2 alpha_i      (density solve, rho* = rho + dt Drho/Dt)
 //!   kappa_i = (Drho_i/Dt) / dt alpha_i            (divergence solve),
-//!   alpha_i = rho_i / (|sum_j m0 grad W_ij|^2 + sum_(j fluid) |m0 grad W_ij|^2),
+//!   alpha_i = rho_i / ((S_f + S_b) . (S_f + 2 S_b) + sum_(j fluid) |m0 grad W_ij|^2),
 //!
-//! the sum in the first term over fluid and wall neighbours, which makes the update exact for
+//! S_f and S_b the sums of m0 grad W_ij over fluid and wall neighbours, which makes the update
+//! exact for
 //! particle i when its neighbours' stiffness is held fixed (Bender & Koschier 2017, eq. 8-10).
 //! Only compression is corrected (kappa >= 0), so free surfaces need no special treatment.
+//! The density solve starts from half the previous step's pressure (warm start, Bender &
+//! Koschier 2017; the half as in their implementation, measured here: the full pressure
+//! over-corrects and oscillates): a resting column then keeps most of its hydrostatic pressure
+//! from step to step instead of rebuilding it by Jacobi iterations, which converge slowly for
+//! long-range modes.
 //! Every function here is gather-style and deterministic for any thread count.
 
 use crate::grid::CellGrid;
@@ -46,23 +54,25 @@ pub fn alpha<T: Real, K: Kernel>(
         .with_min_len(MIN_LEN)
         .for_each(|(i, a)| {
             let xi = x[i];
-            let mut sum = T::V::ZERO;
+            let mut fluid = T::V::ZERO;
             let mut sum_sq = T::ZERO;
             for_each_neighbor_any(grid, x, xi, r2max, |_, xij, r2| {
                 if r2 > T::ZERO {
                     let g = kernel.grad(xij, r2.sqrt()) * mass;
-                    sum += g;
+                    fluid += g;
                     sum_sq += g.length_squared();
                 }
             });
+            let mut wall = T::V::ZERO;
             if let Some(b) = boundary.filter(|b| b.near(xi)) {
                 for_each_neighbor_any(b.grid, b.x, xi, r2max, |_, xij, r2| {
                     if r2 > T::ZERO {
-                        sum += kernel.grad(xij, r2.sqrt()) * mass;
+                        wall += kernel.grad(xij, r2.sqrt()) * mass;
                     }
                 });
             }
-            let denom = sum.length_squared() + sum_sq;
+            // the walls push with 2 k_i (the mirrored pair term k_i + k_b, k_b = k_i)
+            let denom = (fluid + wall).dot(fluid + wall * T::from_f64(2.0)) + sum_sq;
             *a = if denom > T::ZERO && denom.is_finite() {
                 rho[i] / denom
             } else {
@@ -137,7 +147,7 @@ pub fn add_pressure_acceleration<T: Real, K: Kernel>(
                 if let Some(b) = boundary.filter(|b| b.near(xi)) {
                     for_each_neighbor_any(b.grid, b.x, xi, r2max, |_, xij, r2| {
                         if r2 > T::ZERO {
-                            sum += kernel.grad(xij, r2.sqrt()) * ki;
+                            sum += kernel.grad(xij, r2.sqrt()) * (ki + ki);
                         }
                     });
                 }
@@ -146,13 +156,11 @@ pub fn add_pressure_acceleration<T: Real, K: Kernel>(
         });
 }
 
-/// The stiffness update of one iteration, in place: from the density rates `rate`, sets
-/// k_i = kappa_i / rho_i and returns the mean over particles of the error the update corrects, relative to rho0: for the
-/// density solve max(rho*_i - rho0, 0) / rho0 with rho*_i = rho_i + dt rate_i, for the
-/// divergence solve max(rate_i, 0) dt / rho0. Deterministic (fixed-order sum).
-#[allow(clippy::too_many_arguments)]
-pub fn stiffness<T: Real>(
-    density_solve: bool,
+/// The divergence solve's stiffness for one iteration: from the density rates `rate`, sets
+/// k_i = kappa_i / rho_i with kappa_i = max(rate_i, 0) / dt alpha_i (only compression is
+/// corrected) and returns the mean of max(rate_i, 0) dt / rho0, the relative density change
+/// per step the velocity divergence causes. Deterministic (fixed-order sum).
+pub fn divergence_stiffness<T: Real>(
     rho0: T,
     dt: T,
     rho: &[T],
@@ -160,19 +168,44 @@ pub fn stiffness<T: Real>(
     rate: &[T],
     k: &mut [T],
 ) -> f64 {
+    let err_of = |i: usize| (dt * rate[i]).max(T::ZERO);
     let inv_dt2 = T::ONE / (dt * dt);
-    let err_of = |i: usize| -> T {
-        if density_solve {
-            (rho[i] + dt * rate[i] - rho0).max(T::ZERO)
-        } else {
-            (dt * rate[i]).max(T::ZERO)
-        }
-    };
     k.par_iter_mut()
         .enumerate()
         .with_min_len(4 * MIN_LEN)
         .for_each(|(i, ki)| *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i]);
-    let n = rho.len();
+    mean_relative(rho.len(), rho0, err_of)
+}
+
+/// The density solve's stiffness for one iteration: each particle's correction
+/// k_i = max(rho*_i - rho0, 0) / dt^2 alpha_i / rho_i, rho*_i = rho_i + dt rate_i (only
+/// compression is corrected), written to `k` and added to `total` (the pressure this step
+/// applies, which warm-starts the next one). Returns the mean of max(rho*_i - rho0, 0) / rho0
+/// before this correction.
+pub fn density_stiffness<T: Real>(
+    rho0: T,
+    dt: T,
+    rho: &[T],
+    alpha: &[T],
+    rate: &[T],
+    k: &mut [T],
+    total: &mut [T],
+) -> f64 {
+    let err_of = |i: usize| (rho[i] + dt * rate[i] - rho0).max(T::ZERO);
+    let inv_dt2 = T::ONE / (dt * dt);
+    k.par_iter_mut()
+        .zip(total.par_iter_mut())
+        .enumerate()
+        .with_min_len(4 * MIN_LEN)
+        .for_each(|(i, (ki, ti))| {
+            *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i];
+            *ti += *ki;
+        });
+    mean_relative(rho.len(), rho0, err_of)
+}
+
+/// mean_i err(i) / rho0 over n particles, summed in fixed-size chunks (deterministic).
+fn mean_relative<T: Real>(n: usize, rho0: T, err_of: impl Fn(usize) -> T + Sync) -> f64 {
     if n == 0 {
         return 0.0;
     }

@@ -10,9 +10,11 @@ quarter of the acoustic CFL limit, h / (4 c0), capped by the viscous limit 0.125
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,56 @@ from . import analytic
 DATA = Path(__file__).parent / "data"
 H_OVER_DX = 1.3
 WALL_LAYERS = 3
+
+#: SphWorld arguments that override the cases' own (see :func:`settings`).
+_OVERRIDES: dict[str, Any] = {}
+#: Smoothing length per kernel, relative to the cubic spline's: the Wendland C2 kernel needs
+#: h >= 1.5 dx for a lattice-sum error under 1 % (3.8 % at h = dx, 1.05 % at 1.3 dx: the
+#: kernel tests), the quintic spline (support 3h) is used at h = dx (Morris et al. 1997). Both
+#: then reach 3 dx, which the three wall layers cover.
+_H_FACTOR = {"cubic_spline": 1.0, "wendland_c2": 1.5 / 1.3, "quintic_spline": 1.0 / 1.3}
+#: An adaptive time step may grow to this multiple of the case's fixed one.
+ADAPTIVE_CAP = 50.0
+#: id(world) -> the largest max_density_error seen at the cases' sampling times.
+_MAX_RHO: dict[int, float] = {}
+
+
+@contextlib.contextmanager
+def settings(**overrides: Any) -> Iterator[None]:
+    """Runs the cases inside the block with these SphWorld arguments overriding the cases'
+    own: solver, kernel (h is rescaled per kernel, see _H_FACTOR), precision, time_step
+    (adaptive: the case's dt becomes a cap of ADAPTIVE_CAP times it), viscosity_form,
+    wall_model, ... Used by :mod:`sloshy.tradeoff`.
+
+        with settings(solver="delta_sph", kernel="wendland_c2"):
+            r = poiseuille(20)
+    """
+    global _OVERRIDES
+    saved = _OVERRIDES
+    _OVERRIDES = dict(overrides)
+    try:
+        yield
+    finally:
+        _OVERRIDES = saved
+
+
+def _h(dx: float, ratio: float = H_OVER_DX) -> float:
+    """The smoothing length for spacing dx: ratio dx for the cubic spline, rescaled for the
+    kernel in use."""
+    return ratio * dx * _H_FACTOR[_OVERRIDES.get("kernel", "cubic_spline")]
+
+
+def _world(**kwargs: Any) -> SphWorld:
+    """SphWorld(**kwargs) with the active :func:`settings` applied."""
+    params = {**kwargs, **_OVERRIDES}
+    if params.get("time_step") == "adaptive":
+        params["dt"] = ADAPTIVE_CAP * kwargs["dt"]
+    return SphWorld(**params)
+
+
+def _max_rho(world: SphWorld) -> float:
+    """The largest density error seen while the case ran (and now)."""
+    return max(_MAX_RHO.pop(id(world), 0.0), world.max_density_error())
 
 
 @dataclass
@@ -43,6 +95,8 @@ class CaseResult:
     wall_time: float
     details: dict[str, Any] = field(default_factory=dict)
     series: dict[str, Any] = field(default_factory=dict)
+    #: Largest max_i (rho_i / rho0 - 1) at the case's sampling times.
+    max_density_error: float = float("nan")
 
     @property
     def passed(self) -> bool:
@@ -101,18 +155,22 @@ def interpolate(x: np.ndarray, values: np.ndarray, points: np.ndarray, h: float)
 
 
 def _run(world: SphWorld, until: float) -> None:
-    world.step(max(0, round((until - world.time) / world.dt)))
+    """Advances to `until` (a fixed dt: whole steps; adaptive: the last step lands on it) and
+    records the density error."""
+    world.step_until(until)
+    key = id(world)
+    _MAX_RHO[key] = max(_MAX_RHO.get(key, 0.0), world.max_density_error())
 
 
 def _channel(resolution: int, nu: float, c0: float, **params: Any):
     """A periodic channel between walls at y = 0 and y = 1 (the wall faces), at rest."""
     n = resolution
     dx = 1.0 / n
-    h = H_OVER_DX * dx
+    h = _h(dx)
     nxp = max(10, math.ceil(3.05 * 2 * h / dx))  # the period holds >= 3 support radii
     length = nxp * dx
     m = WALL_LAYERS * dx
-    world = SphWorld(
+    world = _world(
         h=h,
         spacing=dx,
         rest_density=1.0,
@@ -161,10 +219,10 @@ def hydrostatic(resolution: int = 20, wall_model: str = "adami", t_end: float = 
     """
     n = resolution
     dx = 1.0 / n
-    h = H_OVER_DX * dx
+    h = _h(dx)
     c0, nu, g = 10.0, 0.05, 1.0
     m = WALL_LAYERS * dx
-    world = SphWorld(
+    world = _world(
         h=h,
         spacing=dx,
         rest_density=1.0,
@@ -208,6 +266,7 @@ def hydrostatic(resolution: int = 20, wall_model: str = "adami", t_end: float = 
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
+        max_density_error=_max_rho(world),
         wall_time=wall,
         details={
             "bottom_pressure_drift": drift,
@@ -254,7 +313,7 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     n2 = 1.0 if column == "square" else 2.0
     n = resolution
     dx = 1.0 / n
-    h = H_OVER_DX * dx
+    h = _h(dx)
     g = 1.0
     height = n2
     c0 = 10.0 * math.sqrt(2 * g * height)
@@ -265,7 +324,7 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     t_scale = math.sqrt(n2) * math.sqrt(g / 1.0)  # T = n t sqrt(g/a)
     length = math.ceil(float(fronts[:, 1].max()) + 1.0)
     m = WALL_LAYERS * dx
-    world = SphWorld(
+    world = _world(
         h=h,
         spacing=dx,
         rest_density=1.0,
@@ -311,6 +370,7 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
+        max_density_error=_max_rho(world),
         wall_time=wall,
         details=details,
         series=series,
@@ -396,6 +456,7 @@ def _channel_result(world, n, dx, case, label, times, tol, reference, scale) -> 
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
+        max_density_error=_max_rho(world),
         wall_time=wall,
         details={"error_at": dict(zip([round(t, 4) for t in times], errors, strict=True))},
         series={"y": y, "profiles": profiles},
@@ -436,10 +497,10 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
         raise ValueError(f"reynolds: must be 100 or 400, got {reynolds!r}")
     n = resolution
     dx = 1.0 / n
-    h = H_OVER_DX * dx
+    h = _h(dx)
     c0, nu = 10.0, 1.0 / reynolds
     m = WALL_LAYERS * dx
-    world = SphWorld(
+    world = _world(
         h=h,
         spacing=dx,
         rest_density=1.0,
@@ -487,6 +548,7 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
+        max_density_error=_max_rho(world),
         wall_time=wall,
         details={"t_end": CAVITY_T_END[reynolds]},
         series={
@@ -519,9 +581,9 @@ def taylor_green(resolution: int = 40, reynolds: float = 100.0, t_end: float = 1
     """
     n = resolution
     dx = 1.0 / n
-    h = 1.5 * dx
+    h = _h(dx, 1.5)
     c0, nu = 10.0, 1.0 / reynolds
-    world = SphWorld(
+    world = _world(
         h=h,
         spacing=dx,
         rest_density=1.0,
@@ -559,6 +621,7 @@ def taylor_green(resolution: int = 40, reynolds: float = 100.0, t_end: float = 1
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
+        max_density_error=_max_rho(world),
         wall_time=wall,
         details={"ke_ratio_end": float(ke_a[-1]), "ke_ratio_expected": float(ref[-1])},
         series={"t": ts_a, "ke": ke_a, "ke_ref": ref},
