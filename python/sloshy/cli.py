@@ -201,6 +201,46 @@ def cmd_sweep(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_tradeoff(args) -> int:
+    from . import tradeoff
+
+    if args.list:
+        print("settings:")
+        for name, (over, desc) in tradeoff.SETTINGS.items():
+            print(f"  {name:24s} {desc}  {over}")
+        print("cases (default grid marked *):")
+        from .validation import CASES
+
+        for name, (_, coarse, fine) in CASES.items():
+            mark = "*" if name in tradeoff.CASES else " "
+            print(f" {mark}{name:24s} resolutions {coarse} (coarse), {fine} (fine)")
+        return 0
+    split = lambda v: [x for x in v.split(",") if x] if v else None  # noqa: E731
+    try:
+        rows = tradeoff.run(
+            args.out,
+            cases=split(args.cases),
+            settings=split(args.settings),
+            resolutions=split(args.resolutions) or tradeoff.RESOLUTIONS,
+            fresh=args.fresh,
+        )
+    except ValueError as e:
+        print(f"sloshy tradeoff: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            f"\nsloshy tradeoff: interrupted; finished runs are in {args.out}/results.jsonl, "
+            "the same command continues from there",
+            file=sys.stderr,
+        )
+        return 130
+    out = Path(args.out)
+    failed = [r for r in rows if r["status"] != "ok"]
+    print((out / "table.md").read_text())
+    print(f"{len(rows)} runs, {len(failed)} failed -> {out}/table.md, table.csv, pareto.png")
+    return 0
+
+
 def cmd_scenes(args) -> int:
     if args.name is None:
         for name, about in scenes.describe_scenes().items():
@@ -287,6 +327,18 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("scenes", help="list the built-in scenes, or print one's scene file")
     c.add_argument("name", nargs="?")
     c.set_defaults(func=cmd_scenes)
+
+    t = sub.add_parser(
+        "tradeoff",
+        help="measure the speed/accuracy trade: settings x validation cases -> table, plot",
+    )
+    t.add_argument("--out", default="runs/tradeoff", help="output folder (default runs/tradeoff)")
+    t.add_argument("--cases", help="comma-separated case names (default: the default grid)")
+    t.add_argument("--settings", help="comma-separated setting names (default: all)")
+    t.add_argument("--resolutions", help="coarse, fine or coarse,fine (default)")
+    t.add_argument("--fresh", action="store_true", help="discard cached results and rerun")
+    t.add_argument("--list", action="store_true", help="list the settings and cases")
+    t.set_defaults(func=cmd_tradeoff)
 
     i = sub.add_parser("info", help="versions, threads, precision support")
     i.set_defaults(func=cmd_info)
