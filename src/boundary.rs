@@ -41,6 +41,9 @@ pub struct Boundary<T: Real> {
     n_moving: usize,
     /// The velocity the viscous term sees (the prescribed one, or the Adami no-slip one).
     v_visc: Vec<T::V>,
+    /// The velocity the particle moves with: the prescribed one if it moves, else zero (a lid
+    /// in place slides tangentially but compresses nothing). The continuity equation sees it.
+    v_motion: Vec<T::V>,
     grid: CellGrid<T>,
     rho_static: Vec<T>,
     pr_static: Vec<T>,
@@ -94,6 +97,7 @@ impl<T: Real> Boundary<T> {
             moving: Vec::new(),
             n_moving: 0,
             v_visc: Vec::new(),
+            v_motion: Vec::new(),
             grid,
             rho_static: Vec::new(),
             pr_static: Vec::new(),
@@ -205,6 +209,7 @@ impl<T: Real> Boundary<T> {
         self.rho.clone_from(&self.rho_static);
         self.pr.clone_from(&self.pr_static);
         self.v_visc.clone_from(&self.velocity);
+        self.update_motion();
         let (lo, hi) = self.grid.bounds();
         self.reach = unbounded_along(Aabb::new(lo, hi).grown(kernel.support()), &self.periods);
         self.touched = 0..0;
@@ -242,6 +247,19 @@ impl<T: Real> Boundary<T> {
                 self.v_visc[slot] = velocity;
             }
         }
+        self.update_motion();
+    }
+
+    /// v_motion from the prescribed velocities and the moving flags.
+    fn update_motion(&mut self) {
+        self.v_motion.clear();
+        self.v_motion
+            .extend(
+                self.velocity
+                    .iter()
+                    .zip(&self.moving)
+                    .map(|(&v, &m)| if m { v } else { T::V::ZERO }),
+            );
     }
 
     /// Moves the moving particles by dt times their velocity (wrapped along periodic axes) and
@@ -273,7 +291,7 @@ impl<T: Real> Boundary<T> {
             rho: &self.rho,
             pr: &self.pr,
             v: &self.v_visc,
-            vel: &self.velocity,
+            vel: &self.v_motion,
             viscous: self.slip == WallSlip::NoSlip,
             grid: &self.grid,
             reach: self.reach,

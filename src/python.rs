@@ -345,7 +345,8 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///     Default "fixed".
 ///   dt_safety: safety factor of the adaptive time step, in (0, 10]. Default 1.
 ///   density_diffusion: delta of delta_sph, in [0, 1]. Default 0.1.
-///   density_tolerance: dfsph's mean relative density error per solve. Default 0.001.
+///   density_tolerance: dfsph's tolerated relative compression: each solve corrects what
+///     exceeds it until the mean excess is below it. Default 0.001.
 ///   max_iterations: dfsph's iterations per solve at most. Default 100.
 ///   preflight: what the checks before the first step (after any change) do with a problem
 ///     (close or coincident particles, fluid in walls, a fixed dt above a stability limit):

@@ -16,6 +16,9 @@ use crate::stability::{self, Condition, Finding, StepLimits, RECOMMENDED};
 use rayon::prelude::*;
 use std::ops::Range;
 
+/// DFSPH's density solve runs at least this many iterations per step.
+const MIN_DENSITY_ITERATIONS: u32 = 2;
+
 /// Most particles (fluid or boundary) a world holds.
 pub const MAX_PARTICLES: usize = 1 << 28;
 
@@ -84,8 +87,9 @@ pub struct Params {
     pub dt_safety: f64,
     /// Density-diffusion coefficient delta of delta-SPH (Molteni & Colagrossi 2009 use 0.1).
     pub density_diffusion: f64,
-    /// DFSPH: the mean relative density error (and the density change per step from velocity
-    /// divergence) each solve brings below. Default 1e-3 (0.1 %).
+    /// DFSPH: the relative density error tolerated: the density solve corrects each
+    /// particle's predicted compression beyond it until their mean is below it (and the
+    /// divergence solve the mean density change per step). Default 1e-3 (0.1 %).
     pub density_tolerance: f64,
     /// DFSPH: iterations per solve at most (a solve that does not converge stops there and
     /// the step goes on; [`World::solver_stats`] reports it).
@@ -939,6 +943,11 @@ impl<T: Real, K: Kernel> World<T, K> {
         let rho0 = T::from_f64(self.lattice_density());
         let tol = self.params.density_tolerance;
         let max_it = self.params.max_iterations;
+        // the density solve corrects only what exceeds the tolerance: a sheared lattice's
+        // summation density wanders by ~0.1 % with no compression at all, and fighting that
+        // with kappa ~ 1 / dt^2 drove spurious flow in the channel cases (measured: Poiseuille
+        // 51 % -> 12 % error at 10 rows, adaptive dt)
+        let target = rho0 * T::from_f64(1.0 + tol);
         let dt = self.dt;
         let st = &mut self.dfsph;
         st.k.resize(n, T::ZERO);
@@ -1020,7 +1029,7 @@ impl<T: Real, K: Kernel> World<T, K> {
                 &mut st.rate,
             );
             let err = dfsph::density_stiffness(
-                rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
+                rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
             );
             stats.density_error = err;
             // stagnation: an error the pressure cannot remove (the summation density of a
@@ -1028,7 +1037,11 @@ impl<T: Real, K: Kernel> World<T, K> {
             // build pressure for max_iterations and wreck the flow
             let stalled = err > 0.99 * last_err;
             last_err = err;
-            let stop = err <= tol || stalled || stats.density_iterations >= max_it;
+            // at least MIN_DENSITY_ITERATIONS (Bender & Koschier 2017, Algorithm 3): with none
+            // whenever the mean error is under the tolerance, a resting column gets no
+            // pressure for a few steps, sinks, and is kicked up again (measured)
+            let min_done = stats.density_iterations >= MIN_DENSITY_ITERATIONS;
+            let stop = min_done && (err <= tol || stalled) || stats.density_iterations >= max_it;
             if stop {
                 stats.converged &= err <= tol;
                 // the correction just computed is not applied: take it back out of pr

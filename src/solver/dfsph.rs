@@ -177,13 +177,15 @@ pub fn divergence_stiffness<T: Real>(
     mean_relative(rho.len(), rho0, err_of)
 }
 
-/// The density solve's stiffness for one iteration: each particle's correction
-/// k_i = max(rho*_i - rho0, 0) / dt^2 alpha_i / rho_i, rho*_i = rho_i + dt rate_i (only
-/// compression is corrected), written to `k` and added to `total` (the pressure this step
-/// applies, which warm-starts the next one). Returns the mean of max(rho*_i - rho0, 0) / rho0
-/// before this correction.
+/// The density solve's stiffness for one iteration: each particle whose predicted density
+/// rho*_i = rho_i + dt rate_i exceeds `target` is corrected back to it,
+/// k_i = (rho*_i - target) / dt^2 alpha_i / rho_i (only compression is corrected), written to
+/// `k` and added to `total` (the pressure this step applies, which warm-starts the next one).
+/// Returns the mean of max(rho*_i - target, 0) / rho0 before this correction.
+#[allow(clippy::too_many_arguments)]
 pub fn density_stiffness<T: Real>(
     rho0: T,
+    target: T,
     dt: T,
     rho: &[T],
     alpha: &[T],
@@ -191,7 +193,7 @@ pub fn density_stiffness<T: Real>(
     k: &mut [T],
     total: &mut [T],
 ) -> f64 {
-    let err_of = |i: usize| (rho[i] + dt * rate[i] - rho0).max(T::ZERO);
+    let err_of = |i: usize| (rho[i] + dt * rate[i] - target).max(T::ZERO);
     let inv_dt2 = T::ONE / (dt * dt);
     k.par_iter_mut()
         .zip(total.par_iter_mut())

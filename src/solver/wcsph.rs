@@ -125,7 +125,8 @@ pub struct BoundaryView<'a, T: Real> {
     pub pr: &'a [T],
     /// The velocity the viscous term sees.
     pub v: &'a [T::V],
-    /// The prescribed (real) velocity, which the continuity equation sees.
+    /// The velocity the wall particle moves with (zero for walls in place, whatever velocity
+    /// they show the viscous term), which the continuity equation sees.
     pub vel: &'a [T::V],
     /// False for free-slip walls: no viscous interaction.
     pub viscous: bool,
