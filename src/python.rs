@@ -396,7 +396,7 @@ impl SphWorld {
         for f in found {
             let msg = std::ffi::CString::new(format!("{}: {}", f.code, f.message))
                 .unwrap_or_else(|_| c"pre-flight finding".to_owned());
-            PyErr::warn(py, &category, &msg, 2)?;
+            PyErr::warn(py, &category, &msg, 1)?;
         }
         self.checked = true;
         Ok(())

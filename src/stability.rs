@@ -33,14 +33,17 @@ pub const RECOMMENDED: [f64; 3] = [0.4, 0.125, 0.25];
 pub const STABILITY: [f64; 3] = [1.0, 0.25, 1.0];
 
 /// The stability-limit coefficients of `solver`: [`STABILITY`], except delta-SPH's acoustic
-/// one, 0.8: its density diffusion (an explicit diffusion with coefficient delta h c0) fails
-/// first, measured in the seed's dam break stable at a Courant number of 0.8 and diverging at
-/// 0.9 (WCSPH: stable to 2.0, diverging at 2.5; DFSPH, whose signal speed is |v|max: stable at
-/// 0.4, diverging at 0.8; tests/test_stability.py).
+/// one, 0.6: its density diffusion (an explicit diffusion with coefficient delta h c0) fails
+/// first, measured stable at a Courant number of 0.8 (diverging at 0.9) in the seed's dam break
+/// and at 0.6 (erratic from 0.7) in a smaller one (WCSPH: stable to 2.0, diverging at 2.4);
+/// and DFSPH's, 0.8: with the free-fall speed as its signal speed, the small dam break ran
+/// stable at a Courant number of 1.2 and diverged at 1.03 in another start, so 1 is no margin
+/// (tests/test_stability.py).
 pub fn stability_coefficients(solver: Solver) -> [f64; 3] {
     match solver {
-        Solver::DeltaSph => [0.8, STABILITY[1], STABILITY[2]],
-        Solver::Wcsph | Solver::Dfsph => STABILITY,
+        Solver::DeltaSph => [0.6, STABILITY[1], STABILITY[2]],
+        Solver::Dfsph => [0.8, STABILITY[1], STABILITY[2]],
+        Solver::Wcsph => STABILITY,
     }
 }
 

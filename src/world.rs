@@ -1090,6 +1090,8 @@ impl<T: Real, K: Kernel> World<T, K> {
             let (limit, condition) = limits.binding(&coef);
             if self.params.dt > limit {
                 let (recommended, _) = limits.binding(&RECOMMENDED);
+                // printed to 4 digits, rounded down: the suggestion must itself pass
+                let (limit, recommended) = (floor_digits(limit, 4), floor_digits(recommended, 4));
                 out.push(Finding {
                     code: "dt_above_limit",
                     message: format!(
@@ -1813,6 +1815,20 @@ impl<T: Real, K: Kernel> World<T, K> {
                 f64::NEG_INFINITY
             })
     }
+}
+
+/// `x` > 0 rounded down to `digits` significant digits (what a message may print of a limit
+/// without the printed value exceeding it).
+fn floor_digits(x: f64, digits: i32) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let unit = 10f64.powi(x.log10().floor() as i32 - (digits - 1));
+    let mut y = (x / unit).floor() * unit;
+    if y > x {
+        y -= unit;
+    }
+    y
 }
 
 /// `p` in local coordinates (relative to `origin`), rounded to precision T once.
