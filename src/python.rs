@@ -963,6 +963,17 @@ impl SphWorld {
         Ok(with!(&self.world, w => w.steps()) - start)
     }
 
+    /// DFSPH's carried state (for checkpoints): the stiffness per particle, insertion order.
+    fn _dfsph_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        with!(&self.world, w => w.dfsph_state()).into_pyarray(py)
+    }
+
+    /// Restores _dfsph_state().
+    fn _set_dfsph_state(&mut self, py: Python<'_>, k: Vec<f64>) -> PyResult<()> {
+        self.run(py, |world| with!(world, w => w.set_dfsph_state(&k)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
     /// Marks the pre-flight checks as done (a world restored from a checkpoint of a run in
     /// progress).
     fn _skip_preflight(&mut self) {

@@ -429,6 +429,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     lists: NeighborLists,
     /// Concentration gradients for particle shifting (empty when off).
     shift: Vec<T::V>,
+    /// Density gradients for delta-SPH with shifting (empty otherwise).
+    grad_rho: Vec<T::V>,
     /// Fluid accelerations of the step in progress, then the new velocities; between steps,
     /// scratch for reordering (grid order).
     acc: Vec<T::V>,
@@ -543,6 +545,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             fluid: Fluid::default(),
             acc: Vec::new(),
             shift: Vec::new(),
+            grad_rho: Vec::new(),
             lists: NeighborLists::default(),
             grid,
             boundary,
@@ -853,6 +856,39 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.mass.to_f64() * sum
     }
 
+    /// DFSPH's state carried from step to step (for checkpoints): the last step's stiffness
+    /// k = p / rho^2 per particle, in insertion order, which warm-starts the next solve.
+    pub fn dfsph_state(&self) -> Vec<f64> {
+        to_insertion_order(&self.fluid.id, &self.fluid.pr, |r| r.to_f64())
+    }
+
+    /// Restores [`World::dfsph_state`]. On error nothing changes.
+    pub fn set_dfsph_state(&mut self, k: &[f64]) -> Result<(), SphError> {
+        if self.params.solver != Solver::Dfsph {
+            return Err(SphError::invalid(
+                "state",
+                "only a dfsph world has a DFSPH state",
+            ));
+        }
+        if k.len() != self.n_fluid() {
+            return Err(SphError::invalid(
+                "state",
+                format!(
+                    "has {} values for {} fluid particles",
+                    k.len(),
+                    self.n_fluid()
+                ),
+            ));
+        }
+        if !k.iter().all(|v| v.is_finite()) {
+            return Err(SphError::invalid("state", "must be finite"));
+        }
+        for (slot, &id) in self.fluid.id.iter().enumerate() {
+            self.fluid.pr[slot] = T::from_f64(k[id as usize]);
+        }
+        Ok(())
+    }
+
     /// "f64" or "f32".
     pub fn precision(&self) -> &'static str {
         T::NAME
@@ -903,6 +939,9 @@ impl<T: Real, K: Kernel> World<T, K> {
             signal_speed: c0 + max_speed,
             viscosity: self.params.viscosity,
             max_speed,
+            // DFSPH: the non-pressure forces (its pressure acceleration needs dt to be known;
+            // taking the last step's instead was measured worse: dam break front 0.05 a ->
+            // 0.62 a at 15 particles per width, from steps half as long)
             max_acceleration: stability::max_norm::<T>(&self.acc),
         }
     }
@@ -914,10 +953,21 @@ impl<T: Real, K: Kernel> World<T, K> {
         let (limit, condition) = limits.binding(&RECOMMENDED);
         let dt = (self.params.dt_safety * limit).min(self.params.dt);
         if dt.is_nan() || dt < 1e-6 * self.params.dt {
+            // the particle at fault: the fastest (cfl) or the most accelerated (force)
+            let field = match condition {
+                Condition::Acoustic => &self.fluid.v,
+                _ => &self.acc,
+            };
+            let slot = (0..field.len())
+                .max_by(|&a, &b| {
+                    let (x, y) = (field[a].length_squared(), field[b].length_squared());
+                    x.partial_cmp(&y).unwrap_or(std::cmp::Ordering::Less)
+                })
+                .unwrap_or(0);
             return Err(SphError::Divergence {
                 step: self.steps + 1,
                 time: self.time,
-                particle: 0,
+                particle: self.fluid.id.get(slot).map_or(0, |&i| i as usize),
                 reason: match condition {
                     Condition::Force => "drove the time step below 1e-6 dt (force condition: an acceleration exploded)",
                     Condition::Acoustic => "drove the time step below 1e-6 dt (cfl condition: a velocity exploded)",
@@ -938,8 +988,8 @@ impl<T: Real, K: Kernel> World<T, K> {
     fn pressure_solve(&mut self) {
         let n = self.fluid.x.len();
         // incompressible means "at the density a full lattice sums to": rho0 itself is off
-        // by the kernel's lattice error (+0.34 % for the cubic spline at h = 1.5 dx, +0.09 % at h = dx), which a
-        // closed box could never reach, so the solve would push forever
+        // by the kernel's lattice error (cubic spline: +0.34 % at h = 1.5 dx, +0.09 % at
+        // h = dx), which a closed box could never reach, so the solve would push forever
         let rho0 = T::from_f64(self.lattice_density());
         let tol = self.params.density_tolerance;
         let max_it = self.params.max_iterations;
@@ -1511,6 +1561,17 @@ impl<T: Real, K: Kernel> World<T, K> {
                 self.boundary.view(),
                 &mut self.shift,
             );
+            if self.density_is_state() {
+                self.grad_rho.resize(self.fluid.x.len(), T::V::ZERO);
+                wcsph::density_gradient(
+                    &self.kernel,
+                    self.mass,
+                    &self.fluid.x,
+                    &self.fluid.rho,
+                    &self.grid,
+                    &mut self.grad_rho,
+                );
+            }
         }
     }
 
@@ -1570,8 +1631,10 @@ impl<T: Real, K: Kernel> World<T, K> {
             });
         }
         if self.params.solver.evolves_density() {
-            // rho' = rho + dt drho/dt, committed with the rest only if every density is valid
+            // rho' = rho + dt drho/dt (+ grad rho . dr for a shifted particle), committed with
+            // the rest only if every density is valid
             let dt = self.dt;
+            let (grad_rho, vn) = (&self.grad_rho, &self.acc);
             let bad = self
                 .drho
                 .par_iter_mut()
@@ -1580,6 +1643,9 @@ impl<T: Real, K: Kernel> World<T, K> {
                 .with_min_len(1024)
                 .filter_map(|(i, (d, &r))| {
                     *d = r + dt * *d;
+                    if let Some(sh) = shifting {
+                        *d += grad_rho[i].dot(sh.displacement(sh.gradient[i], vn[i], dt));
+                    }
                     (!(d.is_finite() && *d > T::ZERO)).then_some(f.id[i])
                 })
                 .min();

@@ -70,6 +70,10 @@ def _state(w):
         {},
         {"precision": "f32"},
         {"wall_model": "adami", "neighbor_lists": True},
+        # the solvers that carry state between steps: delta-SPH's densities, DFSPH's
+        # warm-start stiffness
+        {"solver": "delta_sph", "dt": 2.5e-4},
+        {"solver": "dfsph", "time_step": "adaptive", "dt": 0.01, "kernel": "wendland_c2"},
     ],
 )
 def test_resumed_run_is_bitwise_identical(tmp_path, kw):

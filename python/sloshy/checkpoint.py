@@ -22,9 +22,13 @@ FORMAT = 1
 
 
 def state(world: SphWorld) -> dict[str, Any]:
-    """Everything needed to rebuild `world`: parameters, particles, clock (and, for
-    solver="delta_sph", the densities, which are state there)."""
-    extra = {"densities": world.densities} if world.solver == "delta_sph" else {}
+    """Everything needed to rebuild `world`: parameters, particles, clock (and the state a
+    solver carries between steps: delta_sph's densities, dfsph's warm-start stiffness)."""
+    extra: dict[str, Any] = {}
+    if world.solver == "delta_sph":
+        extra["densities"] = world.densities
+    if world.solver == "dfsph":
+        extra["dfsph_stiffness"] = world._dfsph_state()
     return extra | {
         "format": FORMAT,
         "version": __version__,
@@ -54,6 +58,8 @@ def from_state(s: dict[str, Any]) -> SphWorld:
         world.add_fluid(s["positions"], s["velocities"])
     if "densities" in s:
         world._set_densities(np.asarray(s["densities"], dtype=float))
+    if "dfsph_stiffness" in s:
+        world._set_dfsph_state(np.asarray(s["dfsph_stiffness"], dtype=float))
     world._set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
     if int(s["steps"]) > 0:
         # the pre-flight checks are for a scene's start; a run in progress passed them (and

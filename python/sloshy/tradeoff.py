@@ -51,6 +51,10 @@ SETTINGS: dict[str, tuple[dict[str, Any], str]] = {
     "wcsph-seed-viscosity": ({"viscosity_form": "seed"}, "the seed's viscosity, rho_ij = rho_j"),
     "wcsph-summation-walls": ({"wall_model": "summation"}, "the seed's summation walls"),
     "delta-sph": ({"solver": "delta_sph"}, "delta-SPH: continuity + density diffusion 0.1"),
+    "delta-sph-0.2": (
+        {"solver": "delta_sph", "density_diffusion": 0.2},
+        "delta-SPH with twice the diffusion",
+    ),
     "dfsph": (
         {"solver": "dfsph", "time_step": "adaptive"},
         "DFSPH, density tolerance 0.1 %, adaptive dt from the flow speed",

@@ -729,6 +729,35 @@ pub fn concentration_gradient<T: Real, K: Kernel>(
         });
 }
 
+/// Density gradient, grad rho_i = sum_j (rho_j - rho_i) (m0 / rho_j) grad W_ij over fluid
+/// neighbours: what a shifted particle's evolved density is corrected by, rho += grad rho . dr
+/// (a first-order Taylor step to its new place; Sun, Colagrossi, Marrone & Zhang 2017, "The
+/// delta-plus-SPH model", Comput. Methods Appl. Mech. Engrg. 315, eq. 12), so that shifting
+/// moves particles through the density field instead of carrying density with them.
+pub fn density_gradient<T: Real, K: Kernel>(
+    kernel: &SmoothingKernel<T, K>,
+    mass: T,
+    x: &[T::V],
+    rho: &[T],
+    grid: &CellGrid<T>,
+    out: &mut [T::V],
+) {
+    let r2max = kernel.support_sq();
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(MIN_LEN)
+        .for_each(|(i, g)| {
+            let (xi, rho_i) = (x[i], rho[i]);
+            let mut sum = T::V::ZERO;
+            for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
+                if r2 > T::ZERO {
+                    sum += kernel.grad(xij, r2.sqrt()) * ((rho[j] - rho_i) * mass / rho[j]);
+                }
+            });
+            *g = sum;
+        });
+}
+
 /// Why a particle failed the step's check.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Fault {
@@ -755,8 +784,9 @@ pub struct Shifting<'a, T: Real> {
 }
 
 impl<T: Real> Shifting<'_, T> {
+    /// The shift of a particle with concentration gradient `grad` and new velocity `v`.
     #[inline(always)]
-    fn displacement(&self, grad: T::V, v: T::V, dt: T) -> T::V {
+    pub fn displacement(&self, grad: T::V, v: T::V, dt: T) -> T::V {
         let d = grad * (-(self.scale * v.length_squared().sqrt() * dt));
         let len2 = d.length_squared();
         if len2 > self.max_step * self.max_step {

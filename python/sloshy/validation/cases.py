@@ -155,9 +155,10 @@ def interpolate(x: np.ndarray, values: np.ndarray, points: np.ndarray, h: float)
 
 
 def _run(world: SphWorld, until: float) -> None:
-    """Advances to `until` (a fixed dt: whole steps; adaptive: the last step lands on it) and
-    records the density error."""
-    world.step_until(until)
+    """Advances to `until` (a fixed dt: whole steps, at least one; adaptive: the last step
+    lands on it) and records the density error."""
+    if world.step_until(until) == 0 and world.time < until:
+        world.step(1)  # less than half a step was left: the caller's loop must still advance
     key = id(world)
     _MAX_RHO[key] = max(_MAX_RHO.get(key, 0.0), world.max_density_error())
 
