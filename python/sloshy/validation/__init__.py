@@ -20,6 +20,9 @@ The cases and their references:
 - ``cavity``: lid-driven cavity at Re = 100 and 400 against the centreline tables of Ghia,
   Ghia & Shin (1982) (data/ghia1982.csv);
 - ``taylor_green``: kinetic-energy decay at Re = 100 against exp(-16 pi^2 t / Re) (analytical).
+
+``with validation.settings(solver="dfsph", kernel="wendland_c2"): ...`` runs any case with other
+SphWorld arguments (what :mod:`sloshy.tradeoff` sweeps).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from .cases import (
     hydrostatic,
     poiseuille,
     run_all,
+    settings,
     taylor_green,
 )
 
@@ -45,5 +49,6 @@ __all__ = [
     "hydrostatic",
     "poiseuille",
     "run_all",
+    "settings",
     "taylor_green",
 ]
