@@ -399,9 +399,6 @@ struct DfsphState<T: Real> {
     rate: Vec<T>,
     /// The divergence solve's acceleration.
     acc_div: Vec<T::V>,
-    /// The warm-start stiffness at the start of the step (adaptive dt: a rejected step is
-    /// solved again from it).
-    pr_start: Vec<T>,
 }
 
 /// A 2D SPH world: fluid particles, fixed boundary particles and the solver state, in
@@ -798,37 +795,9 @@ impl<T: Real, K: Kernel> World<T, K> {
             self.choose_dt(cap)?;
         }
         if self.params.solver == Solver::Dfsph {
-            if self.params.time_step == TimeStep::Adaptive {
-                self.dfsph.pr_start.clone_from(&self.fluid.pr);
-            }
             self.pressure_solve();
-            if self.params.time_step == TimeStep::Adaptive {
-                self.recheck_dfsph_dt()?;
-            }
         }
         self.integrate()
-    }
-
-    /// DFSPH's pressure acceleration is known only after its solve, which needs dt: once it
-    /// is, the force condition is checked with the total acceleration, and a step more than
-    /// twice too long is solved again at the shorter dt (from the same start; at most twice).
-    fn recheck_dfsph_dt(&mut self) -> Result<(), SphError> {
-        for _ in 0..2 {
-            let a = stability::max_norm::<T>(&self.acc);
-            if a == 0.0 {
-                return Ok(());
-            }
-            let force = self.params.dt_safety * RECOMMENDED[2] * (self.params.h / a).sqrt();
-            if self.dt_now <= 2.0 * force {
-                return Ok(());
-            }
-            self.dt_now = force;
-            self.dt = T::from_f64(force);
-            self.fluid.pr.clone_from(&self.dfsph.pr_start);
-            self.compute_forces();
-            self.pressure_solve();
-        }
-        Ok(())
     }
 
     /// One step of at most `cap` time (adaptive time stepping; a fixed step ignores it).
