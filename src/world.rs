@@ -85,7 +85,10 @@ pub struct Params {
     /// Safety factor of the adaptive time step: dt = dt_safety times the smallest
     /// recommended limit (0.4 h / (c0 + |v|), 0.125 h^2 / nu, 0.25 sqrt(h / |a|)). Default 1.
     pub dt_safety: f64,
-    /// Density-diffusion coefficient delta of delta-SPH (Molteni & Colagrossi 2009 use 0.1).
+    /// Density-diffusion coefficient delta of delta-SPH. Default 0.2, twice Molteni &
+    /// Colagrossi's 0.1, measured: at 0.1 the seed's dam break (h = dx, Courant number 0.5)
+    /// ends with 75 times the kinetic energy of WCSPH's and the lid-driven cavity (Re 100)
+    /// diverges; at 0.2 both run, and the hydrostatic error halves (0.88 % -> 0.44 %).
     pub density_diffusion: f64,
     /// DFSPH: the relative density error tolerated: the density solve corrects each
     /// particle's predicted compression beyond it until their mean is below it (and the
@@ -181,7 +184,7 @@ impl Default for Params {
             solver: Solver::Wcsph,
             time_step: TimeStep::Fixed,
             dt_safety: 1.0,
-            density_diffusion: 0.1,
+            density_diffusion: 0.2,
             density_tolerance: 1e-3,
             max_iterations: 100,
         }

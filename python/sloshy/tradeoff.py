@@ -50,10 +50,13 @@ SETTINGS: dict[str, tuple[dict[str, Any], str]] = {
     "wcsph-quintic": ({"kernel": "quintic_spline"}, "quintic spline, h = dx (support 3 dx)"),
     "wcsph-seed-viscosity": ({"viscosity_form": "seed"}, "the seed's viscosity, rho_ij = rho_j"),
     "wcsph-summation-walls": ({"wall_model": "summation"}, "the seed's summation walls"),
-    "delta-sph": ({"solver": "delta_sph"}, "delta-SPH: continuity + density diffusion 0.1"),
-    "delta-sph-0.2": (
+    "delta-sph": (
         {"solver": "delta_sph", "density_diffusion": 0.2},
-        "delta-SPH with twice the diffusion",
+        "delta-SPH: continuity + density diffusion 0.2 (the default)",
+    ),
+    "delta-sph-0.1": (
+        {"solver": "delta_sph", "density_diffusion": 0.1},
+        "delta-SPH with Molteni & Colagrossi's diffusion 0.1",
     ),
     "dfsph": (
         {"solver": "dfsph", "time_step": "adaptive"},
