@@ -149,6 +149,46 @@ def test_interrupted_run_resumes_into_one_series(tmp_path, fmt):
                  "npz" if fmt != "npz" else "vtk"]) == 2  # fmt: skip
 
 
+ADAPTIVE_SCENE = """
+[world]
+solver = "dfsph"
+time_step = "adaptive"
+dt = 0.01
+domain = [0, 0, 24, 16]
+
+[[box]]
+lower = [0, 0]
+size = [24, 16]
+
+[[fluid]]
+lower = [1.25, 1.25]
+size = [6, 6]
+"""
+
+
+def test_adaptive_run_spaces_frames_in_time_and_resumes(tmp_path, capsys):
+    """With an adaptive dt steps vary, so `sloshy run` puts frames at multiples of a frame
+    time; a resumed run keeps that cadence and ends bitwise where an unbroken one does."""
+    scene = tmp_path / "a.toml"
+    scene.write_text(ADAPTIVE_SCENE)
+    out = tmp_path / "a"
+    args = ["run", str(scene), "--format", "npz", "--no-render", "--frame-time", "0.1"]
+    assert main([*args, "--until", "0.5", "--out", str(out)]) == 0
+    times = [f["time"] for f in io.read_frames(out)]
+    np.testing.assert_allclose(times, [0.0, 0.1, 0.2, 0.3, 0.4, 0.5], atol=1e-12)
+    assert main(["run", "--resume", str(out / "checkpoint.npz"), "--until", "0.8",
+                 "--no-render"]) == 0  # fmt: skip
+    frames = io.read_frames(out)
+    np.testing.assert_allclose([f["time"] for f in frames], np.arange(9) / 10, atol=1e-12)
+    straight = scenes.load(scene)[0]
+    for k in range(1, 9):  # the run's frame landings, k times the frame time
+        straight.step_until(k * 0.1)
+    np.testing.assert_array_equal(frames[-1]["positions"][: straight.n_fluid], straight.positions)
+    # counting steps makes no sense with steps of varying length
+    assert main([*args, "--steps", "10", "--out", str(tmp_path / "b")]) == 2
+    assert "--frame-time" in capsys.readouterr().err
+
+
 def test_run_a_scene_file_in_npz_and_render_by_pressure(tmp_path):
     p = tmp_path / "s.toml"
     p.write_text(SCENE)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -54,6 +55,8 @@ def _load_scene(args) -> tuple[SphWorld, dict, str]:
     if args.resume:
         if overrides:
             raise SystemExit("sloshy run: --precision/--threads cannot change a resumed world")
+        if not Path(args.resume).is_file():
+            raise scenes.SceneError(f"--resume: no checkpoint at {args.resume}")
         world = SphWorld.load(args.resume)
         # the run's own options (format, frame interval, end time), as `sloshy run` left them
         info = Path(args.resume).parent / RUN_INFO
@@ -75,6 +78,79 @@ def _load_scene(args) -> tuple[SphWorld, dict, str]:
     return world, run, path.stem
 
 
+def _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason) -> int:
+    """The summary, checkpoint and animation of a run (fixed or adaptive dt)."""
+    steps_run = world.steps - steps0
+    _progress(world, t_end, start, steps_run, done=True)
+    checkpoint = world.save(out / "checkpoint.npz")
+    wall = time.perf_counter() - start
+    summary = [
+        f"{reason}",
+        f"simulated time {world.time:.4g} in {world.steps} steps, wall time {wall:.3g} s "
+        f"({world.n_fluid * steps_run / max(wall, 1e-9) / 1e6:.2f} M particle-steps/s)",
+        f"frames          {writer.count} written, {len(writer.frames)} in {out}"
+        + (" (series.pvd for ParaView)" if fmt == "vtk" else ""),
+        f"checkpoint      {checkpoint} (sloshy run --resume {checkpoint} --until T)",
+        f"max density error {100 * world.max_density_error():.2f} %",
+    ]
+    if status == 0 and not args.no_render and len(writer.frames) > 1:
+        from .render import render
+
+        anim, png = render(out, color=args.color)
+        summary.append(f"animation       {anim} (last frame: {png})")
+    print("\n".join(summary))
+    return status
+
+
+def _run_adaptive(args, world, run, name, out, fmt) -> int:
+    """`sloshy run` with time_step="adaptive": steps vary, so frames are spaced in simulated
+    time (at multiples of the frame time, which a resumed run keeps) and --steps / --every,
+    which count steps, do not apply."""
+    if args.steps is not None or args.every is not None:
+        print(
+            "sloshy run: with time_step='adaptive' steps vary in length: give --until and "
+            "--frame-time (simulated time between frames) instead of --steps / --every",
+            file=sys.stderr,
+        )
+        return 2
+    t_end = float(args.until if args.until is not None else run.get("until", 1.0))
+    frame_time = float(args.frame_time or run.get("frame_time") or t_end / 100)
+    if not (frame_time > 0 and math.isfinite(frame_time)):
+        print("sloshy run: --frame-time must be positive", file=sys.stderr)
+        return 2
+    print(
+        f"sloshy {__version__}: {name}, {world.n_fluid} fluid and {world.n_boundary} wall "
+        f"particles, {world.precision}, adaptive steps of at most {world.parameters()['dt']:g} "
+        f"to t = {t_end:g}, a frame every {frame_time:g} -> {out} ({fmt})",
+        file=sys.stderr,
+    )
+    writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
+    (out / RUN_INFO).write_text(
+        json.dumps({"scene": name, "format": fmt, "frame_time": frame_time, "until": t_end}) + "\n"
+    )
+    start = time.perf_counter()
+    status, reason = 0, "done"
+    steps0 = world.steps
+    eps = 1e-9 * frame_time
+    try:
+        last = writer.last
+        on_grid = abs(world.time / frame_time - round(world.time / frame_time)) < 1e-9
+        if last is None or (last[1] != world.steps and on_grid):
+            writer.write(world)
+        while world.time < t_end - eps:
+            t_next = min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end)
+            world.step_until(t_next)
+            writer.write(world)
+            _progress(world, t_end, start, world.steps - steps0)
+    except KeyboardInterrupt:
+        status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
+    except DivergenceError as e:
+        status, reason = 1, f"diverged: {e}"
+    finally:
+        writer.close()
+    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
+
+
 def cmd_run(args) -> int:
     try:
         world, run, name = _load_scene(args)
@@ -92,6 +168,14 @@ def cmd_run(args) -> int:
         return 2
     if fmt not in io.FORMATS:
         print(f"sloshy run: format must be one of {', '.join(io.FORMATS)}", file=sys.stderr)
+        return 2
+    if world.time_step == "adaptive":
+        return _run_adaptive(args, world, run, name, out, fmt)
+    if args.frame_time is not None:
+        print(
+            "sloshy run: --frame-time is for time_step='adaptive'; a fixed dt takes --every",
+            file=sys.stderr,
+        )
         return 2
     if args.steps is not None:
         end_step = world.steps + args.steps
@@ -136,26 +220,7 @@ def cmd_run(args) -> int:
         status, reason = 1, f"diverged: {e}"
     finally:
         writer.close()
-    steps_run = world.steps - steps0
-    _progress(world, t_end, start, steps_run, done=True)
-    checkpoint = world.save(out / "checkpoint.npz")
-    wall = time.perf_counter() - start
-    summary = [
-        f"{reason}",
-        f"simulated time {world.time:.4g} in {world.steps} steps, wall time {wall:.3g} s "
-        f"({world.n_fluid * steps_run / max(wall, 1e-9) / 1e6:.2f} M particle-steps/s)",
-        f"frames          {writer.count} written, {len(writer.frames)} in {out}"
-        + (" (series.pvd for ParaView)" if fmt == "vtk" else ""),
-        f"checkpoint      {checkpoint} (sloshy run --resume {checkpoint} --until T)",
-        f"max density error {100 * world.max_density_error():.2f} %",
-    ]
-    if status == 0 and not args.no_render and len(writer.frames) > 1:
-        from .render import render
-
-        anim, png = render(out, color=args.color)
-        summary.append(f"animation       {anim} (last frame: {png})")
-    print("\n".join(summary))
-    return status
+    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
 
 
 def cmd_render(args) -> int:
@@ -301,6 +366,11 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--until", type=float, help="simulated end time")
     g.add_argument("--steps", type=int, help="number of steps")
     r.add_argument("--every", type=int, help="steps between frames (default: ~100 frames)")
+    r.add_argument(
+        "--frame-time",
+        type=float,
+        help="simulated time between frames, for time_step='adaptive' (default: until / 100)",
+    )
     r.add_argument("--out", help="output folder (default runs/<scene>)")
     r.add_argument("--format", choices=io.FORMATS, help="frame format (default vtk)")
     r.add_argument("--precision", choices=["f64", "f32"])
