@@ -1061,10 +1061,17 @@ impl SphWorld {
         with!(&self.world, w => w.steps())
     }
 
-    /// Time step; may be changed between steps.
+    /// Time step; may be changed between steps. With time_step="adaptive", the largest step
+    /// allowed (last_dt is the step actually taken).
     #[getter]
     fn get_dt(&self) -> f64 {
         with!(&self.world, w => w.dt())
+    }
+
+    /// The length of the last step taken (the adaptive step, or a fixed dt).
+    #[getter]
+    fn last_dt(&self) -> f64 {
+        with!(&self.world, w => w.last_dt())
     }
 
     #[setter]
@@ -1195,7 +1202,9 @@ impl SphWorld {
 
     /// Runs the pre-flight checks now and returns their findings as (code, message) pairs
     /// (empty when all is well). Codes: "coincident_particles", "close_particles",
-    /// "fluid_in_wall", "dt_above_limit".
+    /// "fluid_in_wall", "kernel_resolution" (the kernel sums a lattice more than 1 % off rest
+    /// density at this h / dx), "dt_above_limit" (a fixed dt, or an adaptive dt_safety, above
+    /// the solver's stability limit).
     fn check(&mut self, py: Python<'_>) -> PyResult<Vec<(&'static str, String)>> {
         let found = self.run(py, |world| with!(world, w => w.preflight()))?;
         Ok(found.into_iter().map(|f| (f.code, f.message)).collect())

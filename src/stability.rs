@@ -130,7 +130,8 @@ pub fn max_norm<T: Real>(xs: &[T::V]) -> f64 {
 /// A problem found before the first step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Finding {
-    /// "coincident_particles", "close_particles", "fluid_in_wall" or "dt_above_limit".
+    /// "coincident_particles", "close_particles", "fluid_in_wall", "kernel_resolution" or
+    /// "dt_above_limit".
     pub code: &'static str,
     /// What is wrong, with numbers and what to do.
     pub message: String,

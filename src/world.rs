@@ -540,7 +540,10 @@ impl<T: Real, K: Kernel> World<T, K> {
             dt_now: params.dt,
             drho: Vec::new(),
             dfsph: DfsphState::default(),
-            stats: SolverStats::default(),
+            stats: SolverStats {
+                converged: true,
+                ..SolverStats::default()
+            },
             domain: params
                 .domain
                 .map(|(lo, hi)| Aabb::new(local::<T>(lo, origin), local::<T>(hi, origin))),
@@ -931,7 +934,10 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// Limits from the accelerations in `acc` (after [`World::compute_forces`]).
     fn current_limits(&self) -> StepLimits {
-        let max_speed = stability::max_norm::<T>(&self.fluid.v);
+        // the flow to come: at least the free-fall speed of the fluid's height along g, so
+        // that a fluid at rest is not given a step only its first moments could take (DFSPH
+        // at rest would otherwise be bound by the force condition alone)
+        let max_speed = stability::max_norm::<T>(&self.fluid.v).max(self.free_fall_speed());
         let c0 = if self.params.solver.compressible() {
             self.params.resolved_sound_speed()
         } else {
@@ -1131,14 +1137,53 @@ impl<T: Real, K: Kernel> World<T, K> {
             &self.boundary,
             self.params.resolved_spacing(),
         );
-        if self.params.time_step == TimeStep::Fixed && !self.fluid.x.is_empty() {
-            let mut limits = self.step_limits();
-            // the flow to come: at least the free-fall speed of the fluid's height along g
-            let fall = self.free_fall_speed();
-            if fall > limits.max_speed {
-                limits.signal_speed += fall - limits.max_speed;
-                limits.max_speed = fall;
+        // the kernel must sum a full lattice to about rho0 at this h / dx
+        let lattice = self.lattice_density() / self.params.rest_density - 1.0;
+        if lattice.abs() > 0.01 {
+            out.push(Finding {
+                code: "kernel_resolution",
+                message: format!(
+                    "kernel {} at h = {:.3} dx sums a full lattice to {:+.2} % of rest_density \
+                     (the fluid starts that far from rest; more than 1 % makes violent \
+                     starts); use a larger h / spacing (wendland_c2: h >= 1.5 dx)",
+                    K::NAME,
+                    self.params.h / self.params.resolved_spacing(),
+                    100.0 * lattice
+                ),
+            });
+        }
+        if !out.iter().any(|f| f.code == "fluid_in_wall") {
+            out.extend(self.fluid_inside_walls());
+        }
+        if self.params.time_step == TimeStep::Adaptive {
+            let coef = stability::stability_coefficients(self.params.solver);
+            let over: Vec<&str> = [Condition::Acoustic, Condition::Viscous, Condition::Force]
+                .into_iter()
+                .filter(|&c| {
+                    self.params.dt_safety * RECOMMENDED[c as usize] > coef[c as usize] * 1.000001
+                })
+                .map(|c| c.name())
+                .collect();
+            if !over.is_empty() {
+                out.push(Finding {
+                    code: "dt_above_limit",
+                    message: format!(
+                        "dt_safety = {} puts the adaptive step above the {} stability limit of \
+                         solver {} (the recommended coefficients 0.4, 0.125, 0.25 times \
+                         dt_safety against {:?}); use dt_safety <= {:.3}",
+                        self.params.dt_safety,
+                        over.join(" and "),
+                        self.params.solver.name(),
+                        coef,
+                        (0..3)
+                            .map(|k| coef[k] / RECOMMENDED[k])
+                            .fold(f64::INFINITY, f64::min)
+                    ),
+                });
             }
+        }
+        if self.params.time_step == TimeStep::Fixed && !self.fluid.x.is_empty() {
+            let limits = self.step_limits();
             let coef = stability::stability_coefficients(self.params.solver);
             let (limit, condition) = limits.binding(&coef);
             if self.params.dt > limit {
@@ -1164,6 +1209,56 @@ impl<T: Real, K: Kernel> World<T, K> {
             }
         }
         out
+    }
+
+    /// Fluid particles inside walls: more than half of their summation density from wall
+    /// particles (a particle on a wall's face gets about a quarter; one among wall particles,
+    /// at any offset, nearly all), reported with the count and the deepest one.
+    fn fluid_inside_walls(&self) -> Option<Finding> {
+        let b = self.boundary.view()?;
+        let r2 = self.kernel.support_sq();
+        let half = 0.5 * self.lattice_density();
+        let (count, worst) = (0..self.fluid.x.len())
+            .into_par_iter()
+            .with_min_len(1024)
+            .map(|i| {
+                let xi = self.fluid.x[i];
+                let mut sum = T::ZERO;
+                if b.near(xi) {
+                    wcsph::for_each_neighbor_any(b.grid, b.x, xi, r2, |_, _, d2| {
+                        sum += self.kernel.w(d2.sqrt());
+                    });
+                }
+                let share = (self.mass * sum).to_f64();
+                if share > half {
+                    (1usize, (share, self.fluid.id[i]))
+                } else {
+                    (0, (0.0, u32::MAX))
+                }
+            })
+            .reduce(
+                || (0, (0.0, u32::MAX)),
+                |a, b| {
+                    let w = if (b.1 .0, std::cmp::Reverse(b.1 .1))
+                        > (a.1 .0, std::cmp::Reverse(a.1 .1))
+                    {
+                        b.1
+                    } else {
+                        a.1
+                    };
+                    (a.0 + b.0, w)
+                },
+            );
+        (count > 0).then(|| Finding {
+            code: "fluid_in_wall",
+            message: format!(
+                "{count} fluid particle(s) are inside a wall: more than half of their density \
+                 comes from wall particles; the deepest, fluid {}, has {:.0} % of a full \
+                 lattice's density from walls. Leave about dx between fluid and walls",
+                worst.1,
+                100.0 * worst.0 / self.lattice_density()
+            ),
+        })
     }
 
     /// sqrt(2 |g| H), H the fluid's extent along the body acceleration (0 without either).
@@ -1195,7 +1290,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         let p = self.params.clone();
         let dx = p.resolved_spacing();
         let support = self.support_radius();
-        let neighbours = std::f64::consts::PI * (support / dx).powi(2);
+        // lattice points strictly inside the support (the kernel is 0 on its edge)
+        let reach = (support / dx).ceil() as i64;
+        let neighbours = (-reach..=reach)
+            .flat_map(|a| (-reach..=reach).map(move |b| (a, b)))
+            .filter(|&(a, b)| (a, b) != (0, 0) && ((a * a + b * b) as f64).sqrt() * dx < support)
+            .count();
         let mut out = String::new();
         let mut line = |s: String| {
             out.push_str(&s);
@@ -1230,7 +1330,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             }
         ));
         line(format!(
-            "kernel: {}, h = {}, support {} ({} h), spacing dx = {} (about {:.0} neighbours)",
+            "kernel: {}, h = {}, support {} ({} h), spacing dx = {} ({} neighbours on the lattice)",
             K::NAME,
             p.h,
             support,
@@ -1342,7 +1442,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             }
         }
         line(format!(
-            "time-step limits now (|v|max = {:.4}, |a|max = {:.4}): {}",
+            "time-step limits now (|v|max = {:.4}, at least the free-fall speed; |a|max = {:.4}): {}",
             limits.max_speed,
             limits.max_acceleration,
             if parts.is_empty() {
@@ -1709,9 +1809,14 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.time
     }
 
-    /// The time step: the fixed one, or (adaptive) the last step's (before the first step,
-    /// the largest allowed).
+    /// The time step: the fixed one, or (adaptive) the largest allowed, which
+    /// [`World::set_dt`] sets.
     pub fn dt(&self) -> f64 {
+        self.params.dt
+    }
+
+    /// The length of the last step taken (before the first step: [`World::dt`]).
+    pub fn last_dt(&self) -> f64 {
         self.dt_now
     }
 
@@ -1908,12 +2013,16 @@ fn local<T: Real>(p: [f64; 2], origin: [f64; 2]) -> T::V {
 /// The formula of a stability condition with its numbers.
 fn describe_condition(c: Condition, l: &StepLimits) -> String {
     match c {
-        Condition::Acoustic => format!(
-            "h / (c0 + |v|max) with h = {}, c0 + |v|max = {:.4}",
+        Condition::Acoustic if l.signal_speed > l.max_speed => format!(
+            "C h / (c0 + |v|max) with h = {}, c0 + |v|max = {:.4}",
             l.h, l.signal_speed
         ),
-        Condition::Viscous => format!("h^2 / nu with nu = {}", l.viscosity),
-        Condition::Force => format!("sqrt(h / |a|max) with |a|max = {:.4}", l.max_acceleration),
+        Condition::Acoustic => format!(
+            "C h / |v|max with h = {}, |v|max = {:.4} (no sound speed)",
+            l.h, l.signal_speed
+        ),
+        Condition::Viscous => format!("C h^2 / nu with nu = {}", l.viscosity),
+        Condition::Force => format!("C sqrt(h / |a|max) with |a|max = {:.4}", l.max_acceleration),
     }
 }
 

@@ -73,7 +73,7 @@ def _state(w):
         # the solvers that carry state between steps: delta-SPH's densities, DFSPH's
         # warm-start stiffness
         {"solver": "delta_sph", "dt": 2.5e-4},
-        {"solver": "dfsph", "time_step": "adaptive", "dt": 0.01, "kernel": "wendland_c2"},
+        {"solver": "dfsph", "time_step": "adaptive", "dt": 0.01, "kernel": "quintic_spline"},
     ],
 )
 def test_resumed_run_is_bitwise_identical(tmp_path, kw):

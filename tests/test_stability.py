@@ -183,7 +183,7 @@ def test_adaptive_step_takes_the_recommended_limit_and_stays_stable(solver, safe
         limits = w.step_limits()
         w.step()
         expected = min(safety * limits["recommended_dt"], 1.0)
-        assert abs(w.dt - expected) <= 1e-12 * expected, (w.steps, w.dt, limits)
+        assert abs(w.last_dt - expected) <= 1e-12 * expected, (w.steps, w.last_dt, limits)
         if w.steps % 50 == 0:
             assert np.isfinite(w.positions).all() and inside_walls(w)
             assert mechanical_energy(w) - e0 <= ENERGY_SLACK * scale
@@ -343,7 +343,7 @@ def test_empty_world_steps(solver, time_step):
     # default preflight: an empty world has nothing to warn about (warnings are errors here)
     w = sloshy.SphWorld(solver=solver, time_step=time_step)
     w.step(10)
-    assert w.steps == 10 and w.time == pytest.approx(10 * w.dt) and w.time > 0
+    assert w.steps == 10 and w.time == pytest.approx(10 * w.last_dt) and w.time > 0
     assert w.kinetic_energy() == 0.0 and w.total_mass() == 0.0 and w.max_density_error() == 0.0
     assert w.positions.shape == (0, 2) and w.densities.shape == (0,)
     w.add_boundary(sloshy.sample_box_walls((0.0, 0.0), (4.0, 4.0), DX, LAYERS))
@@ -834,14 +834,67 @@ def _binding(w: sloshy.SphWorld) -> str:
 
 
 def test_describe_names_the_binding_condition():
-    # At rest the CFL step is 0.4 h / c0 and the viscous one 0.125 h^2 / nu: viscosity binds
-    # above nu* = 0.3125 h c0 (153 at the seed's c0).
-    nu_star = 0.125 * H * H / (0.4 * H / C0)
+    # At rest the CFL step is 0.4 h / (c0 + U) (the free-fall speed U counts as the flow to
+    # come) and the viscous one 0.125 h^2 / nu: viscosity binds above nu* = 0.3125 h (c0 + U)
+    # (155 at the seed's c0).
+    nu_star = 0.125 * H * H / (0.4 * H / (C0 + U_FALL))
     seed = scenes.dam_break()
     assert _binding(seed) == "cfl" == seed.step_limits()["binding"]
     assert _binding(small_dam(viscosity=nu_star / 4)) == "cfl"
     viscous = small_dam(viscosity=4 * nu_star)
     assert _binding(viscous) == "viscous" == viscous.step_limits()["binding"]
-    # DFSPH has no sound speed: at rest only gravity's force condition, 0.25 sqrt(h / g) =
-    # 0.056, and the viscous one, 0.125 h^2 / nu = 0.39, bind
-    assert _binding(scenes.dam_break(solver="dfsph")) == "force"
+    # DFSPH has no sound speed: at rest its CFL step is 0.4 h / U with the free-fall speed of
+    # the seed's column (particle centres 15.5 m apart), U = sqrt(2 g 15.5) = 17.4, 0.0115,
+    # below gravity's force condition 0.25 sqrt(h / g) = 0.056 and the viscous 0.39
+    dfsph = scenes.dam_break(solver="dfsph")
+    assert _binding(dfsph) == "cfl"
+    fall = 0.4 * H / math.sqrt(2 * G * 15.5)
+    assert dfsph.step_limits()["recommended_dt"] == pytest.approx(fall, rel=1e-9)
+
+
+def test_a_kernel_too_narrow_for_its_spacing_is_reported():
+    """Wendland C2 at h = dx sums a full lattice to +3.8 % of rho0 (the kernel tests): the fluid
+    starts far from rest, so the check says so; at h = 1.5 dx (+0.5 %) it is quiet, and the
+    cubic spline at h = dx (+0.09 %) too."""
+    found = dict(small_dam(kernel="wendland_c2").check())
+    assert "kernel_resolution" in found and "+3.76 %" in found["kernel_resolution"]
+    assert small_dam(kernel="wendland_c2", h=0.75, spacing=0.5).check() == []
+    assert small_dam().check() == []
+
+
+def test_fluid_between_wall_particles_is_inside_the_wall():
+    """A fluid particle at the centre of a cell of a filled wall is 0.71 dx from its four
+    nearest wall particles, beyond the 0.5 dx distance check, but nearly all of its density
+    comes from walls: it is inside."""
+    w = sloshy.SphWorld(domain=(0.0, 0.0, 20.0, 20.0), preflight="off")
+    block = sloshy.sample_lattice((5.0, 5.0), (6.0, 6.0), DX)
+    w.add_boundary(block)
+    w.add_fluid(block[:10] + [0.25, 0.25])  # cell centres among the wall particles
+    codes = dict(w.check())
+    assert "fluid_in_wall" in codes and codes["fluid_in_wall"].startswith("10 fluid particle")
+    # fluid a spacing away from a wall's face is not inside
+    v = sloshy.SphWorld(domain=(0.0, 0.0, 20.0, 20.0), preflight="off")
+    v.add_boundary(block)
+    v.add_fluid(sloshy.sample_lattice((11.0, 5.0), (3.0, 6.0), DX))
+    assert "fluid_in_wall" not in dict(v.check())
+
+
+def test_an_adaptive_step_above_the_stability_limit_is_reported():
+    """dt_safety multiplies the recommended limits (0.4, 0.125, 0.25) against the stability
+    ones (1, 0.25, 1 for WCSPH): above 2 the viscous step passes the diffusion bound, above
+    2.5 the acoustic one Courant number 1; the check names them and the largest safe factor,
+    2; 1 is quiet."""
+    found = dict(small_dam(time_step="adaptive", dt_safety=10.0).check())
+    assert "dt_above_limit" in found and "dt_safety <= 2.000" in found["dt_above_limit"]
+    assert "the cfl and viscous and force stability limit" in found["dt_above_limit"]
+    assert small_dam(time_step="adaptive").check() == []
+
+
+def test_dt_is_the_cap_and_last_dt_the_step_taken():
+    """With an adaptive step, dt is the largest allowed and last_dt the step taken, so reading
+    dt and writing it back changes nothing."""
+    w = small_dam(time_step="adaptive", dt=5e-4)
+    w.step_until(0.0011)
+    assert w.dt == 5e-4 and w.last_dt < 5e-4
+    w.dt = w.dt
+    assert w.dt == 5e-4 and "at most 5e-4" in w.describe()

@@ -36,7 +36,7 @@ def _progress(
     eta = (wall / frac - wall) if frac > 0 else float("nan")
     line = (
         f"\r[{bar:24s}] t = {world.time:.4g} / {t_end:.4g}  steps {world.steps}  "
-        f"{rate:,.0f} steps/s  dt {world.dt:.3g}  ETA {eta:4.0f} s "
+        f"{rate:,.0f} steps/s  dt {world.last_dt:.3g}  ETA {eta:4.0f} s "
     )
     last = getattr(_progress, "last", -1.0)
     if sys.stderr.isatty():
@@ -120,7 +120,7 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
         return 2
     print(
         f"sloshy {__version__}: {name}, {world.n_fluid} fluid and {world.n_boundary} wall "
-        f"particles, {world.precision}, adaptive steps of at most {world.parameters()['dt']:g} "
+        f"particles, {world.precision}, adaptive steps of at most {world.dt:g} "
         f"to t = {t_end:g}, a frame every {frame_time:g} -> {out} ({fmt})",
         file=sys.stderr,
     )

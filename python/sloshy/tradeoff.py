@@ -40,7 +40,10 @@ from .validation import cases as _cases
 
 #: name -> (SphWorld overrides, what it is).
 SETTINGS: dict[str, tuple[dict[str, Any], str]] = {
-    "wcsph": ({}, "the seed's WCSPH, cubic spline, f64, fixed dt h / (4 c0), Adami walls"),
+    "wcsph": (
+        {},
+        "the cases' own setup: WCSPH, cubic spline, f64, fixed dt h / (4 c0), Adami walls",
+    ),
     "wcsph-f32": ({"precision": "f32"}, "the same in single precision"),
     "wcsph-adaptive": (
         {"time_step": "adaptive"},
@@ -256,19 +259,32 @@ def write_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
     return path
 
 
+#: A run joins the front only if it beats the error of every faster run by this factor: one
+#: run per setting on a shared machine cannot rank errors within a few per cent, nor wall
+#: times within ~10 %.
+FRONT_MARGIN = 0.95
+
+
 def _front(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The Pareto front of finished rows: no other row is both faster and more accurate;
-    sorted by wall time."""
+    """The Pareto front of finished rows: each is more accurate, by more than 5 %, than every
+    faster row; sorted by wall time. Ties on wall time (within 10 %) go to the more
+    accurate."""
     ok = sorted(
         (r for r in rows if r["status"] == "ok" and math.isfinite(r["error"])),
         key=lambda r: (r["wall_s"], r["error"]),
     )
-    front, best = [], math.inf
+    front: list[dict[str, Any]] = []
     for r in ok:
-        if r["error"] < best:
+        if front and r["wall_s"] <= 1.1 * front[-1]["wall_s"] and r["error"] < front[-1]["error"]:
+            front[-1] = r  # as fast, within the noise, and more accurate
+        elif not front or r["error"] < FRONT_MARGIN * front[-1]["error"]:
             front.append(r)
-            best = r["error"]
-    return front
+    # a replacement may have made an earlier point no longer an improvement
+    out: list[dict[str, Any]] = []
+    for r in front:
+        if not out or r["error"] < FRONT_MARGIN * out[-1]["error"]:
+            out.append(r)
+    return out
 
 
 def advice(rows: list[dict[str, Any]]) -> dict[str, str]:
@@ -322,8 +338,9 @@ def markdown(rows: list[dict[str, Any]], machine_info: dict[str, Any] | None = N
             "Machine: " + ", ".join(f"{k} {v}" for k, v in machine_info.items()) + ".",
             "",
         ]
+    used = list(dict.fromkeys(r["setting"] for r in rows))
     lines += ["Settings:", ""]
-    lines += [f"- `{name}`: {desc}" for name, (_, desc) in SETTINGS.items()]
+    lines += [f"- `{n}`: {SETTINGS[n][1]}" for n in used if n in SETTINGS]
     for level in RESOLUTIONS:
         if any(r["level"] == level for r in rows):
             lines += ["", f"Error / wall time, {level} resolution:", "", summary(rows, level)]
@@ -355,6 +372,7 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
     """Error against wall time per case (log-log), one marker per setting, filled for the
     fine resolution, the Pareto front as a line."""
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -390,12 +408,24 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
                 [r["wall_s"] for r in front],
                 [max(r["error"], 1e-12) for r in front],
                 where="post",
-                color="0.5",
-                lw=1,
+                color="k",
+                ls="--",
+                lw=0.8,
                 zorder=0,
+            )
+        failed = [r for r in rows if r["case"] == case and r["status"] != "ok"]
+        if failed:
+            ax.text(
+                0.02,
+                0.02,
+                "failed: " + ", ".join(f"{r['setting']} ({r['resolution']})" for r in failed),
+                transform=ax.transAxes,
+                fontsize=7,
+                color="0.3",
             )
         label = next((r["label"] for r in sub), case)
         ax.set(xscale="log", yscale="log", xlabel="wall time (s)", ylabel="error", title=label)
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
     for ax in list(axes.flat)[len(case_names) :]:
         ax.axis("off")
@@ -406,7 +436,7 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
         labels += lab
     if labels:
         fig.legend(handles, labels, loc="lower center", ncol=min(5, len(labels)), frameon=False)
-    fig.suptitle("error against wall time (open: coarse, filled: fine; grey: Pareto front)")
+    fig.suptitle("error against wall time (open: coarse, filled: fine; dashed: Pareto front)")
     fig.tight_layout(rect=(0, 0.08, 1, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)

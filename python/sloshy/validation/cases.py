@@ -307,7 +307,7 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     took time to open. Late in the 1 x 2 run the simulated front trails (Z = 12.2 against 14.0
     at T = 9.2 with 20 particles per width): the tongue is then only a few particles deep, and
     summation density and the no-slip floor slow it. Measured: square 0.075 and 0.125 a at 15
-    and 30 particles per width (held to 0.25); 1 x 2 0.53 and 0.51 a at 10 and 20 (held to 0.8).
+    and 30 particles per width (held to 0.25); 1 x 2 0.53 and 0.40 a at 10 and 20 (held to 0.8).
     """
     if column not in ("square", "1x2"):
         raise ValueError(f'column: must be "square" or "1x2", got {column!r}')
@@ -491,8 +491,9 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
     Error: RMS of (velocity - Ghia) over the interior table points (the corners and the
     misprinted Re = 400 point left out). Tolerance: the lid's corners are singular, WCSPH with
     c0 = 10 has about 1 % of compressibility, and particles disorder in the vortex; measured
-    Re = 100: 6.0 % and 3.4 % at 20 and 30 particles per side (held to 9 and 5 %); Re = 400:
-    9.3 % and 6.3 % at 30 and 50 (held to 14 and 10 %).
+    Re = 100: 5.0 % and 2.5 % at 20 and 30 particles per side (held to 9 and 5 %); Re = 400:
+    10.2 % and 6.2 % at 30 and 50 (held to 14 and 10 %). (The values move by about 1 % of U
+    with round-off changes in the force sum: the vortex's particle disorder is chaotic.)
     """
     if reynolds not in (100, 400):
         raise ValueError(f"reynolds: must be 100 or 400, got {reynolds!r}")
