@@ -61,7 +61,7 @@ pub struct Boundary<T: Real> {
 }
 
 /// Infinite extent along the periodic axes (a periodic axis has no far side).
-fn unbounded_along<T: Real>(b: Aabb<T>, periods: &[Option<(f64, f64)>; 2]) -> Aabb<T> {
+pub(crate) fn unbounded_along<T: Real>(b: Aabb<T>, periods: &[Option<(f64, f64)>; 2]) -> Aabb<T> {
     let big = T::from_f64(f64::MAX);
     let (mut lo, mut hi) = ([b.lo.x(), b.lo.y()], [b.hi.x(), b.hi.y()]);
     for axis in 0..2 {

@@ -2,7 +2,7 @@
 //! diagnostics.
 
 use crate::aabb::Aabb;
-use crate::boundary::{wrap, Boundary};
+use crate::boundary::{unbounded_along, wrap, Boundary};
 use crate::error::SphError;
 use crate::grid::{to_insertion_order, CellGrid};
 use crate::kernel::{CubicSpline, Kernel, KernelKind, SmoothingKernel};
@@ -1051,11 +1051,13 @@ impl<T: Real, K: Kernel> World<T, K> {
             );
             stats.divergence_iterations += 1;
         }
-        self.acc
-            .par_iter_mut()
-            .zip(st.acc_div.par_iter())
-            .with_min_len(1024)
-            .for_each(|(a, &d)| *a += d);
+        if stats.divergence_iterations > 0 {
+            self.acc
+                .par_iter_mut()
+                .zip(st.acc_div.par_iter())
+                .with_min_len(1024)
+                .for_each(|(a, &d)| *a += d);
+        }
         // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc, warm-started from the last
         // step's pressure (kept in pr, which moves with the particles)
         f.pr.resize(n, T::ZERO);
@@ -1565,18 +1567,10 @@ impl<T: Real, K: Kernel> World<T, K> {
     fn fluid_reach(&self) -> Option<Aabb<T>> {
         (!self.fluid.x.is_empty()).then(|| {
             let (lo, hi) = self.grid.bounds();
-            let b = Aabb::new(lo, hi).grown(self.kernel.support());
-            let big = T::from_f64(f64::MAX);
-            let ax = |axis: usize, l: T, h: T| {
-                if self.periods[axis].is_some() {
-                    (-big, big)
-                } else {
-                    (l, h)
-                }
-            };
-            let (x0, x1) = ax(0, b.lo.x(), b.hi.x());
-            let (y0, y1) = ax(1, b.lo.y(), b.hi.y());
-            Aabb::new(T::V::new(x0, y0), T::V::new(x1, y1))
+            unbounded_along(
+                Aabb::new(lo, hi).grown(self.kernel.support()),
+                &self.periods,
+            )
         })
     }
 
@@ -1691,19 +1685,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         let f = &mut self.fluid;
         f.x_new.resize(f.x.len(), T::V::ZERO);
         // the domain bounds the fluid along the non-periodic axes only
-        let domain = self.domain.map(|d| {
-            let big = T::from_f64(f64::MAX);
-            let ax = |axis: usize, l: T, h: T| {
-                if self.periods[axis].is_some() {
-                    (-big, big)
-                } else {
-                    (l, h)
-                }
-            };
-            let (x0, x1) = ax(0, d.lo.x(), d.hi.x());
-            let (y0, y1) = ax(1, d.lo.y(), d.hi.y());
-            Aabb::new(T::V::new(x0, y0), T::V::new(x1, y1))
-        });
+        let domain = self.domain.map(|d| unbounded_along(d, &self.periods));
         let h = self.params.h;
         let shifting = (self.params.particle_shifting > 0.0).then(|| wcsph::Shifting {
             gradient: &self.shift,

@@ -102,6 +102,32 @@ def _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
     return status
 
 
+def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finished) -> int:
+    """The frame loop of `sloshy run`: records the run's options (run.json), writes the
+    current state unless already there or off the cadence, then a frame after each advance()
+    until finished(); Ctrl-C and a divergence end it with the output complete so far."""
+    writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
+    (out / RUN_INFO).write_text(json.dumps({"scene": name, "format": fmt, **info}) + "\n")
+    start = time.perf_counter()
+    status, reason = 0, "done"
+    steps0 = world.steps
+    try:
+        last = writer.last
+        if last is None or (last[1] != world.steps and on_cadence):
+            writer.write(world)
+        while not finished():
+            advance()
+            writer.write(world)
+            _progress(world, t_end, start, world.steps - steps0)
+    except KeyboardInterrupt:
+        status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
+    except DivergenceError as e:
+        status, reason = 1, f"diverged: {e}"
+    finally:
+        writer.close()
+    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
+
+
 def _run_adaptive(args, world, run, name, out, fmt) -> int:
     """`sloshy run` with time_step="adaptive": steps vary, so frames are spaced in simulated
     time (at multiples of the frame time, which a resumed run keeps) and --steps / --every,
@@ -124,31 +150,17 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
         f"to t = {t_end:g}, a frame every {frame_time:g} -> {out} ({fmt})",
         file=sys.stderr,
     )
-    writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
-    (out / RUN_INFO).write_text(
-        json.dumps({"scene": name, "format": fmt, "frame_time": frame_time, "until": t_end}) + "\n"
-    )
-    start = time.perf_counter()
-    status, reason = 0, "done"
-    steps0 = world.steps
     eps = 1e-9 * frame_time
-    try:
-        last = writer.last
-        on_grid = abs(world.time / frame_time - round(world.time / frame_time)) < 1e-9
-        if last is None or (last[1] != world.steps and on_grid):
-            writer.write(world)
-        while world.time < t_end - eps:
-            t_next = min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end)
-            world.step_until(t_next)
-            writer.write(world)
-            _progress(world, t_end, start, world.steps - steps0)
-    except KeyboardInterrupt:
-        status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
-    except DivergenceError as e:
-        status, reason = 1, f"diverged: {e}"
-    finally:
-        writer.close()
-    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
+
+    def advance() -> None:
+        world.step_until(min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end))
+
+    on_grid = abs(world.time / frame_time - round(world.time / frame_time)) < 1e-9
+    info = {"frame_time": frame_time, "until": t_end}
+    return _drive(
+        args, world, name, out, fmt, info, t_end, on_grid, advance,
+        lambda: world.time >= t_end - eps,
+    )  # fmt: skip
 
 
 def cmd_run(args) -> int:
@@ -195,32 +207,18 @@ def cmd_run(args) -> int:
         f"a frame every {every} steps -> {out} ({fmt})",
         file=sys.stderr,
     )
+
     # a resumed run continues the series there (dropping frames after the checkpoint)
-    writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
-    (out / RUN_INFO).write_text(
-        json.dumps({"scene": name, "format": fmt, "every": every, "until": t_end}) + "\n"
-    )
-    start = time.perf_counter()
-    status, reason = 0, "done"
-    steps0 = world.steps
-    try:
-        last = writer.last
-        if last is None or (last[1] != world.steps and world.steps % every == 0):
-            writer.write(world)
-        while world.steps < end_step:
-            # frames at multiples of `every` steps (so a resumed run keeps the cadence) and at
-            # the end
-            k = min((world.steps // every + 1) * every, end_step) - world.steps
-            world.step(k)
-            writer.write(world)
-            _progress(world, t_end, start, world.steps - steps0)
-    except KeyboardInterrupt:
-        status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
-    except DivergenceError as e:
-        status, reason = 1, f"diverged: {e}"
-    finally:
-        writer.close()
-    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
+    def advance() -> None:
+        # frames at multiples of `every` steps (so a resumed run keeps the cadence) and at the
+        # end
+        world.step(min((world.steps // every + 1) * every, end_step) - world.steps)
+
+    info = {"every": every, "until": t_end}
+    return _drive(
+        args, world, name, out, fmt, info, t_end, world.steps % every == 0, advance,
+        lambda: world.steps >= end_step,
+    )  # fmt: skip
 
 
 def cmd_render(args) -> int:
