@@ -48,7 +48,8 @@ const MAX_SPAN: f64 = (1u64 << 31) as f64;
 fn floor_i64(v: f64) -> i64 {
     let t = v as i64;
     if (t as f64) > v {
-        t - 1
+        // saturating: -inf and values below i64::MIN (an unbounded box edge) give i64::MIN
+        t.saturating_sub(1)
     } else {
         t
     }

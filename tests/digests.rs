@@ -1,0 +1,362 @@
+//! Bitwise regression digests of whole runs, for every solver x kernel x precision x wall
+//! model and for the options that change what a step does (adaptive dt, shifting, periodic
+//! axes, moving walls, neighbour lists, free slip, the seed's viscosity, no clamp, a ramp).
+//!
+//! Why hard-coded values: these digests were recorded from the code before the core was
+//! restructured (issue "One core that reads as the algorithm"), whose contract is that results
+//! do not change by a single bit. They are not a statement that the results are right (the
+//! physics tests do that); they hold the restructuring, and any later change that is meant to
+//! be bitwise neutral, to "no change". A change of results that is intended updates the table
+//! in the same commit, and says so.
+//!
+//! Each digest is FNV-1a (64 bit) over the bit patterns of the fluid's positions, velocities,
+//! densities and pressures and the walls' densities and pressures, in insertion order, after
+//! the run, plus the step count and the time (a run that fails hashes its error too).
+
+use sloshy::sampling::{box_walls, lattice};
+use sloshy::solver::Solver;
+use sloshy::{
+    CubicSpline, Kernel, KernelKind, Params, QuinticSpline, Real, TimeStep, WallModel, WallSlip,
+    WendlandC2, World,
+};
+
+/// FNV-1a over 64-bit words.
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+    fn word(&mut self, w: u64) {
+        for b in w.to_le_bytes() {
+            self.0 ^= b as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    fn floats(&mut self, xs: impl IntoIterator<Item = f64>) {
+        for x in xs {
+            self.word(x.to_bits());
+        }
+    }
+}
+
+/// A scene: fluid block, walls (some moving), parameters.
+#[derive(Clone)]
+struct Scene {
+    params: Params,
+    steps: u64,
+    /// Advance by `step_until(steps * dt)` instead of `steps` single steps.
+    until: bool,
+    fluid_lo: [f64; 2],
+    fluid_size: [f64; 2],
+    fluid_velocity: [f64; 2],
+    tank: [f64; 2],
+    moving_lid: bool,
+}
+
+/// A small dam break: a 2.5 x 2.5 block (dx = 0.25, 100 particles) in a 6 x 4 tank, h = 1.3 dx,
+/// c0 = 20, dt = 2.5e-4 (Courant number 0.15 at rest).
+fn base(solver: Solver, kernel: KernelKind, wall_model: WallModel) -> Scene {
+    Scene {
+        params: Params {
+            h: 0.325,
+            spacing: Some(0.25),
+            sound_speed: Some(20.0),
+            dt: 2.5e-4,
+            viscosity: 0.01,
+            domain: Some(([0.0, 0.0], [6.0, 4.0])),
+            solver,
+            kernel,
+            wall_model,
+            ..Params::default()
+        },
+        steps: 300,
+        until: false,
+        fluid_lo: [0.75, 0.75],
+        fluid_size: [2.5, 2.5],
+        fluid_velocity: [0.0, 0.0],
+        tank: [6.0, 4.0],
+        moving_lid: false,
+    }
+}
+
+fn run<T: Real, K: Kernel>(s: &Scene) -> u64 {
+    let dx = s.params.resolved_spacing();
+    let layers = (s.params.kernel.support() * s.params.h / dx).ceil() as usize;
+    let mut w = World::<T, K>::new(s.params.clone()).expect("parameters");
+    let walls = box_walls([0.0, 0.0], s.tank, dx, layers).expect("walls");
+    if s.moving_lid {
+        // the top layer slides at 1 m/s (a lid in place) and the floor's first row moves
+        let (lid, rest): (Vec<[f64; 2]>, Vec<[f64; 2]>) =
+            walls.iter().partition(|p| p[1] > s.tank[1] - dx);
+        w.add_boundary(&rest).expect("walls");
+        w.add_wall(&lid, [1.0, 0.0], false).expect("lid");
+        w.add_wall(&[[s.tank[0] * 0.5, dx * 0.5 - 2.0 * dx]], [0.1, 0.0], true)
+            .expect("mover");
+    } else {
+        w.add_boundary(&walls).expect("walls");
+    }
+    let pts = lattice(s.fluid_lo, s.fluid_size, dx).expect("fluid");
+    let vel = vec![s.fluid_velocity; pts.len()];
+    w.add_fluid(&pts, Some(&vel)).expect("fluid");
+    let outcome = if s.until {
+        w.step_until(s.steps as f64 * s.params.dt).map(|_| ())
+    } else {
+        w.step_n(s.steps)
+    };
+    let mut h = Fnv::new();
+    if let Err(e) = outcome {
+        for b in e.to_string().bytes() {
+            h.word(b as u64);
+        }
+    }
+    h.floats(w.positions().into_iter().flatten());
+    h.floats(w.velocities().into_iter().flatten());
+    h.floats(w.densities());
+    h.floats(w.pressures());
+    h.floats(w.boundary_densities());
+    h.floats(w.boundary_pressures());
+    h.word(w.steps());
+    h.floats([w.time()]);
+    h.0
+}
+
+fn run_any(s: &Scene, precision: &str) -> u64 {
+    match (precision, s.params.kernel) {
+        ("f64", KernelKind::CubicSpline) => run::<f64, CubicSpline>(s),
+        ("f64", KernelKind::WendlandC2) => run::<f64, WendlandC2>(s),
+        ("f64", KernelKind::QuinticSpline) => run::<f64, QuinticSpline>(s),
+        ("f32", KernelKind::CubicSpline) => run::<f32, CubicSpline>(s),
+        ("f32", KernelKind::WendlandC2) => run::<f32, WendlandC2>(s),
+        ("f32", KernelKind::QuinticSpline) => run::<f32, QuinticSpline>(s),
+        _ => unreachable!(),
+    }
+}
+
+const KERNELS: [KernelKind; 3] = [
+    KernelKind::CubicSpline,
+    KernelKind::WendlandC2,
+    KernelKind::QuinticSpline,
+];
+const WALLS: [WallModel; 2] = [WallModel::Summation, WallModel::Adami];
+
+/// Every named scene: the full solver x kernel x precision x wall model product, then options.
+fn scenes() -> Vec<(String, String, Scene)> {
+    let mut out = Vec::new();
+    for solver in Solver::ALL {
+        for kernel in KERNELS {
+            for wall in WALLS {
+                for precision in ["f64", "f32"] {
+                    let name = format!(
+                        "{}/{}/{}",
+                        solver.name(),
+                        kernel.name(),
+                        match wall {
+                            WallModel::Summation => "summation",
+                            WallModel::Adami => "adami",
+                        }
+                    );
+                    out.push((name, precision.to_string(), base(solver, kernel, wall)));
+                }
+            }
+        }
+    }
+    let cubic = KernelKind::CubicSpline;
+    let mut options: Vec<(&str, Scene)> = Vec::new();
+    for solver in Solver::ALL {
+        let mut s = base(solver, cubic, WallModel::Adami);
+        s.params.time_step = TimeStep::Adaptive;
+        s.params.dt = 2e-3;
+        s.until = true;
+        s.steps = 100;
+        options.push((
+            match solver {
+                Solver::Wcsph => "wcsph/adaptive",
+                Solver::DeltaSph => "delta_sph/adaptive",
+                Solver::Dfsph => "dfsph/adaptive",
+            },
+            s,
+        ));
+    }
+    for solver in [Solver::Wcsph, Solver::DeltaSph] {
+        // a periodic channel driven by a body force, walls above and below, shifting on
+        let mut s = base(solver, cubic, WallModel::Adami);
+        s.params.gravity = [0.0, 0.0];
+        s.params.body_force = [2.0, 0.0];
+        s.params.ramp_time = 0.02;
+        s.params.periodic = [true, false];
+        s.params.particle_shifting = 0.5;
+        s.params.domain = Some(([0.0, -1.0], [6.0, 5.0]));
+        s.fluid_lo = [0.0, 0.25];
+        s.fluid_size = [6.0, 3.5];
+        s.tank = [6.0, 4.0];
+        s.fluid_velocity = [0.3, 0.0];
+        options.push((
+            match solver {
+                Solver::Wcsph => "wcsph/periodic-shifting",
+                _ => "delta_sph/periodic-shifting",
+            },
+            s,
+        ));
+    }
+    let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
+    s.moving_lid = true;
+    s.params.viscosity_form = sloshy::ViscosityForm::Seed;
+    options.push(("wcsph/moving-walls-seed-viscosity", s));
+    let mut s = base(Solver::Wcsph, cubic, WallModel::Adami);
+    s.moving_lid = true;
+    s.params.wall_slip = WallSlip::FreeSlip;
+    s.params.clamp_pressure = false;
+    s.params.background_pressure = 50.0;
+    options.push(("wcsph/free-slip-unclamped-background", s));
+    let mut s = base(Solver::Dfsph, cubic, WallModel::Adami);
+    s.moving_lid = true;
+    options.push(("dfsph/moving-walls", s));
+    let mut s = base(Solver::DeltaSph, cubic, WallModel::Summation);
+    s.moving_lid = true;
+    s.params.viscosity = 0.0;
+    options.push(("delta_sph/moving-walls-inviscid", s));
+    let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
+    s.params.neighbor_lists = true;
+    options.push(("wcsph/neighbor-lists", s));
+    let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
+    s.params.sound_speed = None;
+    s.params.dt = 5e-5;
+    s.params.h = 0.25;
+    s.params.spacing = None;
+    options.push(("wcsph/seed-sound-speed", s));
+    let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
+    s.params.dt = 0.02; // far above the limit: the run must fail the same way
+    options.push(("wcsph/divergence", s));
+    for (name, s) in options {
+        for precision in ["f64", "f32"] {
+            out.push((name.to_string(), precision.to_string(), s.clone()));
+        }
+    }
+    out
+}
+
+/// (scene, precision, digest), recorded before the restructuring.
+const EXPECTED: &[(&str, &str, u64)] = &[
+    ("wcsph/cubic_spline/summation", "f64", 0x447a1131afede0e1),
+    ("wcsph/cubic_spline/summation", "f32", 0x9afdb50cc25d5d0f),
+    ("wcsph/cubic_spline/adami", "f64", 0x4e58302c3c8debfb),
+    ("wcsph/cubic_spline/adami", "f32", 0xff88fd0f9978c69f),
+    ("wcsph/wendland_c2/summation", "f64", 0xd7e4a5af44b0a3ec),
+    ("wcsph/wendland_c2/summation", "f32", 0x98e54f8acdb81134),
+    ("wcsph/wendland_c2/adami", "f64", 0x249999b65e3f376d),
+    ("wcsph/wendland_c2/adami", "f32", 0x02871add825ada63),
+    ("wcsph/quintic_spline/summation", "f64", 0x7c9029c2fafb06b3),
+    ("wcsph/quintic_spline/summation", "f32", 0xc547d1c4246d5441),
+    ("wcsph/quintic_spline/adami", "f64", 0xbb2d6b4c541fda3c),
+    ("wcsph/quintic_spline/adami", "f32", 0x20dde1bbfe8ef8b0),
+    (
+        "delta_sph/cubic_spline/summation",
+        "f64",
+        0x5376b5a5b73d10de,
+    ),
+    (
+        "delta_sph/cubic_spline/summation",
+        "f32",
+        0x8ca300a024a983c1,
+    ),
+    ("delta_sph/cubic_spline/adami", "f64", 0x60c2abb1fd986e5c),
+    ("delta_sph/cubic_spline/adami", "f32", 0x8cd4256f7171c44d),
+    ("delta_sph/wendland_c2/summation", "f64", 0x3c76f96c143cd0d2),
+    ("delta_sph/wendland_c2/summation", "f32", 0x8d0bc87256e50b28),
+    ("delta_sph/wendland_c2/adami", "f64", 0x612fa46049c13eb6),
+    ("delta_sph/wendland_c2/adami", "f32", 0x68e20c42cb7a60a8),
+    (
+        "delta_sph/quintic_spline/summation",
+        "f64",
+        0xc7c3a342c7910789,
+    ),
+    (
+        "delta_sph/quintic_spline/summation",
+        "f32",
+        0xd701112021b82237,
+    ),
+    ("delta_sph/quintic_spline/adami", "f64", 0x68724d824c412b0b),
+    ("delta_sph/quintic_spline/adami", "f32", 0xd2264cdeeb32d2cb),
+    ("dfsph/cubic_spline/summation", "f64", 0x8d7a88c0ef3a39a7),
+    ("dfsph/cubic_spline/summation", "f32", 0xd8e379cb62f8c002),
+    ("dfsph/cubic_spline/adami", "f64", 0xea6cdd3e36013413),
+    ("dfsph/cubic_spline/adami", "f32", 0x5922e53666e3fe38),
+    ("dfsph/wendland_c2/summation", "f64", 0xa336116dbc848cec),
+    ("dfsph/wendland_c2/summation", "f32", 0x41e964f5b4787789),
+    ("dfsph/wendland_c2/adami", "f64", 0x5a59c5039bac5f5c),
+    ("dfsph/wendland_c2/adami", "f32", 0x5f198f2a70fe272a),
+    ("dfsph/quintic_spline/summation", "f64", 0x1b54f60009dee103),
+    ("dfsph/quintic_spline/summation", "f32", 0xa2d7c9e72f244a8e),
+    ("dfsph/quintic_spline/adami", "f64", 0x04886058de1a25cf),
+    ("dfsph/quintic_spline/adami", "f32", 0xcc5c93fb3f1c523d),
+    ("wcsph/adaptive", "f64", 0x03053a9682946ba8),
+    ("wcsph/adaptive", "f32", 0x1a57b35297f163da),
+    ("delta_sph/adaptive", "f64", 0xa1589e7086a69a02),
+    ("delta_sph/adaptive", "f32", 0x136a764e7d94f507),
+    ("dfsph/adaptive", "f64", 0x45971f321fb3941c),
+    ("dfsph/adaptive", "f32", 0xbd5a61493c5a4d62),
+    ("wcsph/periodic-shifting", "f64", 0xdd955d2144c1e39f),
+    ("wcsph/periodic-shifting", "f32", 0xfd89c223431bcc78),
+    ("delta_sph/periodic-shifting", "f64", 0xfe295fcf1562da85),
+    ("delta_sph/periodic-shifting", "f32", 0xe8baaf3191ba2d6a),
+    (
+        "wcsph/moving-walls-seed-viscosity",
+        "f64",
+        0x3956515becc7ded6,
+    ),
+    (
+        "wcsph/moving-walls-seed-viscosity",
+        "f32",
+        0x14e6abeffc4a8c79,
+    ),
+    (
+        "wcsph/free-slip-unclamped-background",
+        "f64",
+        0x91f8cc0b737e7163,
+    ),
+    (
+        "wcsph/free-slip-unclamped-background",
+        "f32",
+        0x5de62d481a5315e9,
+    ),
+    ("dfsph/moving-walls", "f64", 0x1af2357d49b0d1a8),
+    ("dfsph/moving-walls", "f32", 0x66d5bc6e7bbcc092),
+    ("delta_sph/moving-walls-inviscid", "f64", 0x0d1b0d7733f65feb),
+    ("delta_sph/moving-walls-inviscid", "f32", 0x7b5e6370a1fbff79),
+    ("wcsph/neighbor-lists", "f64", 0x447a1131afede0e1),
+    ("wcsph/neighbor-lists", "f32", 0x9afdb50cc25d5d0f),
+    ("wcsph/seed-sound-speed", "f64", 0x95c39bdf93372a6a),
+    ("wcsph/seed-sound-speed", "f32", 0x0cea8c96ad81f65e),
+    ("wcsph/divergence", "f64", 0xf36ad9dbd06e7ce0),
+    ("wcsph/divergence", "f32", 0xe0bc2b7afacdc89a),
+];
+
+#[test]
+fn runs_are_bitwise_unchanged() {
+    let mut got = Vec::new();
+    let mut bad = Vec::new();
+    for (name, precision, scene) in scenes() {
+        let d = run_any(&scene, &precision);
+        match EXPECTED
+            .iter()
+            .find(|(n, p, _)| *n == name && *p == precision)
+        {
+            Some(&(_, _, want)) if want == d => {}
+            Some(&(_, _, want)) => {
+                bad.push(format!("{name} {precision}: {d:#018x}, was {want:#018x}"))
+            }
+            None => bad.push(format!("{name} {precision}: {d:#018x}, not recorded")),
+        }
+        got.push(format!("    (\"{name}\", \"{precision}\", {d:#018x}),"));
+    }
+    assert!(
+        bad.is_empty(),
+        "{} of {} digests differ:\n{}\nall digests now:\n{}",
+        bad.len(),
+        got.len(),
+        bad.join("\n"),
+        got.join("\n")
+    );
+    assert_eq!(got.len(), EXPECTED.len(), "every recorded scene still runs");
+}
