@@ -1,19 +1,28 @@
 //! sloshy: fast 2D weakly-compressible SPH (smoothed particle hydrodynamics).
 //!
 //! The core is pure Rust: [`World`] owns fluid and fixed boundary particles and advances them
-//! with the seed's method (see [`solver::wcsph`]); [`grid::CellGrid`] is the neighbour search;
-//! [`kernel`] holds the smoothing kernels. The optional `python` feature adds the pyo3 bindings
-//! (module `sloshy._core`), which hold no physics.
+//! with the seed's method ([`solver::wcsph`]) or another [`solver`]. Modules, each owning one
+//! thing, in layer order (a module imports only from modules above it; `tests/layers.rs`
+//! enforces it): [`real`], [`aabb`], [`error`]; [`kernel`]; [`neighbors`]; [`particles`];
+//! [`params`]; [`eos`]; [`sph`]; [`boundary`]; [`solver`]; [`timestep`]; [`preflight`],
+//! [`diagnostics`]; [`world`]; [`sampling`]. The optional `python` feature adds the pyo3
+//! bindings (module `sloshy._core`), which hold no physics.
 
 pub mod aabb;
 pub mod boundary;
+pub mod diagnostics;
+pub mod eos;
 pub mod error;
-pub mod grid;
 pub mod kernel;
+pub mod neighbors;
+pub mod params;
+pub mod particles;
+pub mod preflight;
 pub mod real;
 pub mod sampling;
 pub mod solver;
-pub mod stability;
+pub mod sph;
+pub mod timestep;
 pub mod world;
 
 #[cfg(feature = "python")]
@@ -23,8 +32,13 @@ mod python;
 mod testutil;
 
 pub use error::SphError;
-pub use kernel::{CubicSpline, Kernel, KernelKind, QuinticSpline, SmoothingKernel, WendlandC2};
+pub use kernel::{CubicSpline, Kernel, QuinticSpline, SmoothingKernel, WendlandC2};
+pub use params::{
+    Choice, KernelKind, Params, Precision, PreflightMode, Solver, TimeStep, ViscosityForm,
+    WallModel, WallSlip,
+};
+pub use preflight::Finding;
 pub use real::Real;
-pub use solver::wcsph::ViscosityForm;
-pub use stability::{Condition, Finding, StepLimits};
-pub use world::{Params, TimeStep, WallModel, WallSlip, World};
+pub use solver::SolverStats;
+pub use timestep::{Condition, StepLimits};
+pub use world::{Progress, World};

@@ -1,7 +1,7 @@
 //! Particle sampling of scene geometry: fluid blocks and the seed's tank walls.
 
 use crate::error::SphError;
-use crate::world::MAX_PARTICLES;
+use crate::particles::MAX_PARTICLES;
 
 /// Number of lattice steps of `dx` in `length`, when `length` is a whole multiple of `dx`.
 fn steps(length: f64, dx: f64, name: &'static str) -> Result<usize, SphError> {

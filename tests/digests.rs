@@ -14,10 +14,9 @@
 //! the run, plus the step count and the time (a run that fails hashes its error too).
 
 use sloshy::sampling::{box_walls, lattice};
-use sloshy::solver::Solver;
 use sloshy::{
-    CubicSpline, Kernel, KernelKind, Params, QuinticSpline, Real, TimeStep, WallModel, WallSlip,
-    WendlandC2, World,
+    Choice, CubicSpline, Kernel, KernelKind, Params, QuinticSpline, Real, Solver, TimeStep,
+    WallModel, WallSlip, WendlandC2, World,
 };
 
 /// FNV-1a over 64-bit words.
@@ -143,7 +142,7 @@ const WALLS: [WallModel; 2] = [WallModel::Summation, WallModel::Adami];
 /// Every named scene: the full solver x kernel x precision x wall model product, then options.
 fn scenes() -> Vec<(String, String, Scene)> {
     let mut out = Vec::new();
-    for solver in Solver::ALL {
+    for &solver in Solver::ALL {
         for kernel in KERNELS {
             for wall in WALLS {
                 for precision in ["f64", "f32"] {
@@ -163,7 +162,7 @@ fn scenes() -> Vec<(String, String, Scene)> {
     }
     let cubic = KernelKind::CubicSpline;
     let mut options: Vec<(&str, Scene)> = Vec::new();
-    for solver in Solver::ALL {
+    for &solver in Solver::ALL {
         let mut s = base(solver, cubic, WallModel::Adami);
         s.params.time_step = TimeStep::Adaptive;
         s.params.dt = 2e-3;

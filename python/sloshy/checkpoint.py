@@ -21,15 +21,17 @@ from .io import _atomic_write
 FORMAT = 1
 
 
+# solver-state fields of checkpoints written before the core exposed solver_state()
+_OLD_SOLVER_KEYS = {"densities": "densities", "dfsph_stiffness": "stiffness"}
+_SOLVER_PREFIX = "solver."
+
+
 def state(world: SphWorld) -> dict[str, Any]:
-    """Everything needed to rebuild `world`: parameters, particles, clock (and the state a
-    solver carries between steps: delta_sph's densities, dfsph's warm-start stiffness)."""
-    extra: dict[str, Any] = {}
-    if world.solver == "delta_sph":
-        extra["densities"] = world.densities
-    if world.solver == "dfsph":
-        extra["dfsph_stiffness"] = world._dfsph_state()
-    return extra | {
+    """Everything needed to rebuild `world`: parameters, particles, clock and the state its
+    solver carries between steps (``world.solver_state()``, stored as ``solver.<field>``)."""
+    steps, time, carry = world.clock
+    solver = {_SOLVER_PREFIX + k: v for k, v in world.solver_state().items()}
+    return solver | {
         "format": FORMAT,
         "version": __version__,
         "parameters": world.parameters(),
@@ -38,9 +40,9 @@ def state(world: SphWorld) -> dict[str, Any]:
         "boundary_positions": world.boundary_positions,
         "boundary_velocities": world.boundary_velocities,
         "boundary_moving": world.boundary_moving,
-        "steps": int(world.steps),
-        "time": float(world.time),
-        "time_carry": float(world._time_carry),
+        "steps": int(steps),
+        "time": float(time),
+        "time_carry": float(carry),
     }
 
 
@@ -56,15 +58,12 @@ def from_state(s: dict[str, Any]) -> SphWorld:
         )
     if len(s["positions"]):
         world.add_fluid(s["positions"], s["velocities"])
-    if "densities" in s:
-        world._set_densities(np.asarray(s["densities"], dtype=float))
-    if "dfsph_stiffness" in s:
-        world._set_dfsph_state(np.asarray(s["dfsph_stiffness"], dtype=float))
-    world._set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
-    if int(s["steps"]) > 0:
-        # the pre-flight checks are for a scene's start; a run in progress passed them (and
-        # a splash may well hold particles closer than half a spacing)
-        world._skip_preflight()
+    solver = {k[len(_SOLVER_PREFIX) :]: v for k, v in s.items() if k.startswith(_SOLVER_PREFIX)}
+    solver |= {new: s[old] for old, new in _OLD_SOLVER_KEYS.items() if old in s}
+    if solver:
+        world.set_solver_state({k: np.asarray(v, dtype=float) for k, v in solver.items()})
+    # a clock past step 0 is a run in progress, which the core does not check again
+    world.set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
     return world
 
 

@@ -78,7 +78,7 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
         world, _ = build(spec, name=config["scene_name"])
     # the pre-flight checks, run here (thread-safe, unlike catching warnings) into the row
     row["warnings"] = "; ".join(code for code, _ in world.check())
-    world._skip_preflight()
+    world.skip_preflight()
     adaptive = world.time_step == "adaptive" and config.get("steps") is None
     if config.get("steps") is not None:
         total = int(config["steps"])

@@ -29,13 +29,279 @@
 //! long-range modes.
 //! Every function here is gather-style and deterministic for any thread count.
 
-use crate::grid::CellGrid;
+use super::method::{Method, Phase, SolverStats, STABILITY};
+use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
+use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::params::{Params, WallModel};
+use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
-use crate::solver::wcsph::{for_each_neighbor_any, BoundaryView};
 use rayon::prelude::*;
 
-const MIN_LEN: usize = 256;
+/// DFSPH's density solve runs at least this many iterations per step.
+const MIN_DENSITY_ITERATIONS: u32 = 2;
+
+/// DFSPH's per-particle state and scratch (grid order). The stiffness it carries from step to
+/// step (k = kappa / rho, the warm start) is kept in the fluid's `pr`.
+#[derive(Clone, Debug, Default)]
+pub struct Dfsph<T: Real> {
+    /// The factor alpha_i of the current positions.
+    alpha: Vec<T>,
+    /// k_i = kappa_i / rho_i of the current iteration.
+    k: Vec<T>,
+    /// Density rates.
+    rate: Vec<T>,
+    /// The divergence solve's acceleration.
+    acc_div: Vec<T::V>,
+    /// The carried stiffness in the new order while the fluid is re-sorted.
+    pr_next: Vec<T>,
+    /// What the last step's solves did.
+    stats: SolverStats,
+}
+
+impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
+    fn follow_sort(&mut self, grid: &CellGrid<T>, fluid: &mut Fluid<T>) {
+        grid.permute(&fluid.pr, &mut self.pr_next);
+        std::mem::swap(&mut fluid.pr, &mut self.pr_next);
+    }
+
+    /// Summation density, then the factor alpha of the solves.
+    fn density(&mut self, ph: &mut Phase<'_, T, K>) {
+        ph.summation_density();
+        self.alpha.resize(ph.fluid.len(), T::ZERO);
+        alpha(
+            ph.kernel,
+            ph.mass,
+            &ph.fluid.x,
+            &ph.fluid.rho,
+            ph.grid,
+            ph.walls.view(),
+            &mut self.alpha,
+        );
+    }
+
+    /// DFSPH's pressure comes from its solve and walls mirror the fluid's; the Adami model
+    /// still extrapolates the walls' velocity for the no-slip viscous term.
+    fn pressure(&mut self, ph: &mut Phase<'_, T, K>) {
+        if ph.params.wall_model == WallModel::Adami {
+            ph.wall_pressure();
+        }
+    }
+
+    /// The non-pressure forces; the pressure acceleration comes from the solves.
+    fn forces(&mut self, ph: &mut Phase<'_, T, K>) {
+        ph.force_pass(crate::sph::ForceMode::NoPressure, &mut [], true);
+    }
+
+    fn solve_pressure(&mut self, ph: &mut Phase<'_, T, K>) {
+        self.pressure_solve(ph);
+    }
+
+    fn state(&self, fluid: &Fluid<T>) -> Vec<(&'static str, Vec<f64>)> {
+        vec![(
+            "stiffness",
+            to_insertion_order(&fluid.id, &fluid.pr, |r| r.to_f64()),
+        )]
+    }
+
+    fn set_state(
+        &mut self,
+        fluid: &mut Fluid<T>,
+        state: &[(&str, Vec<f64>)],
+    ) -> Result<(), SphError> {
+        let k = match state {
+            [("stiffness", v)] => v,
+            _ => {
+                return Err(SphError::invalid(
+                    "state",
+                    "dfsph carries one field, \"stiffness\"",
+                ))
+            }
+        };
+        if k.len() != fluid.len() {
+            return Err(SphError::invalid(
+                "state",
+                format!(
+                    "stiffness has {} values for {} fluid particles",
+                    k.len(),
+                    fluid.len()
+                ),
+            ));
+        }
+        if !k.iter().all(|v| v.is_finite()) {
+            return Err(SphError::invalid("state", "stiffness must be finite"));
+        }
+        for (slot, &id) in fluid.id.iter().enumerate() {
+            fluid.pr[slot] = T::from_f64(k[id as usize]);
+        }
+        Ok(())
+    }
+
+    fn stats(&self) -> SolverStats {
+        self.stats
+    }
+
+    /// The acoustic coefficient is 0.8: with the free-fall speed as its signal speed, the
+    /// small dam break ran stable at a Courant number of 1.2 and diverged at 1.03 in another
+    /// start, so 1 is no margin (tests/test_stability.py).
+    fn stability_coefficients(&self) -> [f64; 3] {
+        [0.8, STABILITY[1], STABILITY[2]]
+    }
+
+    fn describe(&self, p: &Params) -> String {
+        format!(
+            "dfsph (implicit, incompressible: density and divergence solves to a mean density \
+             error of {}, at most {} iterations each)",
+            p.density_tolerance, p.max_iterations
+        )
+    }
+
+    fn pressure_phase(&self, _: &Params) -> &'static str {
+        "pressure solve"
+    }
+
+    fn wall_phase(&self, p: &Params) -> &'static str {
+        match p.wall_model {
+            WallModel::Summation => "mirrored-pressure",
+            WallModel::Adami => "mirrored-pressure, adami velocity",
+        }
+    }
+}
+
+impl<T: Real> Dfsph<T> {
+    /// DFSPH's two solves: the divergence solve on the velocities at the start of the step,
+    /// then the density solve on the predicted ones; both add their pressure acceleration to
+    /// `acc` (which holds the non-pressure forces). The density solve's accumulated stiffness
+    /// is the reported pressure.
+    fn pressure_solve<K: Kernel>(&mut self, ph: &mut Phase<'_, T, K>) {
+        let n = ph.fluid.len();
+        // incompressible means "at the density a full lattice sums to": rho0 itself is off
+        // by the kernel's lattice error (cubic spline: +0.34 % at h = 1.5 dx, +0.09 % at
+        // h = dx), which a closed box could never reach, so the solve would push forever
+        let rho0 = T::from_f64(ph.lattice_density);
+        let tol = ph.params.density_tolerance;
+        let max_it = ph.params.max_iterations;
+        // the density solve corrects only what exceeds the tolerance: a sheared lattice's
+        // summation density wanders by ~0.1 % with no compression at all, and fighting that
+        // with kappa ~ 1 / dt^2 drove spurious flow in the channel cases (measured: Poiseuille
+        // 51 % -> 12 % error at 10 rows, adaptive dt)
+        let target = rho0 * T::from_f64(1.0 + tol);
+        let dt = ph.dt;
+        let st = self;
+        st.k.resize(n, T::ZERO);
+        st.rate.resize(n, T::ZERO);
+        st.acc_div.clear();
+        st.acc_div.resize(n, T::V::ZERO);
+        let f = &mut *ph.fluid;
+        let bview = ph.walls.view();
+        let mut stats = SolverStats::default();
+        // divergence solve: Drho/Dt -> 0 for v + dt acc_div
+        loop {
+            density_rate(
+                ph.kernel,
+                ph.mass,
+                &f.x,
+                &f.v,
+                &st.acc_div,
+                dt,
+                ph.grid,
+                bview,
+                &mut st.rate,
+            );
+            let err = divergence_stiffness(rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            if err <= tol {
+                break;
+            }
+            if stats.divergence_iterations >= max_it {
+                stats.converged = false;
+                break;
+            }
+            add_pressure_acceleration(
+                ph.kernel,
+                ph.mass,
+                &f.x,
+                &st.k,
+                ph.grid,
+                bview,
+                &mut st.acc_div,
+            );
+            stats.divergence_iterations += 1;
+        }
+        if stats.divergence_iterations > 0 {
+            ph.acc
+                .par_iter_mut()
+                .zip(st.acc_div.par_iter())
+                .with_min_len(1024)
+                .for_each(|(a, &d)| *a += d);
+        }
+        // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc, warm-started from the last
+        // step's pressure (kept in pr, which moves with the particles)
+        f.pr.resize(n, T::ZERO);
+        let half = T::from_f64(0.5);
+        f.pr.par_iter_mut()
+            .with_min_len(1024)
+            .for_each(|p| *p *= half);
+        if f.pr.iter().any(|&p| p != T::ZERO) {
+            add_pressure_acceleration(
+                ph.kernel,
+                ph.mass,
+                &f.x,
+                &f.pr,
+                ph.grid,
+                bview,
+                &mut *ph.acc,
+            );
+        }
+        let mut last_err = f64::INFINITY;
+        loop {
+            density_rate(
+                ph.kernel,
+                ph.mass,
+                &f.x,
+                &f.v,
+                &*ph.acc,
+                dt,
+                ph.grid,
+                bview,
+                &mut st.rate,
+            );
+            let err = density_stiffness(
+                rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
+            );
+            stats.density_error = err;
+            // stagnation: an error the pressure cannot remove (the summation density of a
+            // sheared lattice varies by ~0.1 % with no compression at all) would otherwise
+            // build pressure for max_iterations and wreck the flow
+            let stalled = err > 0.99 * last_err;
+            last_err = err;
+            // at least MIN_DENSITY_ITERATIONS (Bender & Koschier 2017, Algorithm 3): with none
+            // whenever the mean error is under the tolerance, a resting column gets no
+            // pressure for a few steps, sinks, and is kicked up again (measured)
+            let min_done = stats.density_iterations >= MIN_DENSITY_ITERATIONS;
+            let stop = min_done && (err <= tol || stalled) || stats.density_iterations >= max_it;
+            if stop {
+                stats.converged &= err <= tol;
+                // the correction just computed is not applied: take it back out of pr
+                f.pr.par_iter_mut()
+                    .zip(st.k.par_iter())
+                    .with_min_len(1024)
+                    .for_each(|(p, &k)| *p -= k);
+                break;
+            }
+            add_pressure_acceleration(
+                ph.kernel,
+                ph.mass,
+                &f.x,
+                &st.k,
+                ph.grid,
+                bview,
+                &mut *ph.acc,
+            );
+            stats.density_iterations += 1;
+        }
+        st.stats = stats;
+    }
+}
 
 /// The DFSPH factor alpha_i (module docs) for every fluid particle; 0 for a particle without
 /// neighbours (nothing can compress it).
@@ -45,7 +311,7 @@ pub fn alpha<T: Real, K: Kernel>(
     x: &[T::V],
     rho: &[T],
     grid: &CellGrid<T>,
-    boundary: Option<BoundaryView<'_, T>>,
+    boundary: Option<WallView<'_, T>>,
     out: &mut [T],
 ) {
     let r2max = kernel.support_sq();
@@ -92,7 +358,7 @@ pub fn density_rate<T: Real, K: Kernel>(
     acc: &[T::V],
     dt: T,
     grid: &CellGrid<T>,
-    boundary: Option<BoundaryView<'_, T>>,
+    boundary: Option<WallView<'_, T>>,
     out: &mut [T],
 ) {
     let r2max = kernel.support_sq();
@@ -128,7 +394,7 @@ pub fn add_pressure_acceleration<T: Real, K: Kernel>(
     x: &[T::V],
     k: &[T],
     grid: &CellGrid<T>,
-    boundary: Option<BoundaryView<'_, T>>,
+    boundary: Option<WallView<'_, T>>,
     acc: &mut [T::V],
 ) {
     let r2max = kernel.support_sq();

@@ -1,49 +1,62 @@
-//! Solvers: one file per method, named after it.
+//! Solvers: one file per method, named after it, behind one trait ([`Method`]): what the method
+//! does for density, for pressure and forces, after the time step is known (DFSPH's solves),
+//! and which per-particle fields it carries from step to step. A world holds its method as a
+//! [`Methods`] value and dispatches once per phase, never per particle pair.
+//!
+//! Adding a solver: a new file with a type implementing [`Method`], its name in the
+//! `params::Solver` option enum, and one line in the `methods!` list below.
 
+pub mod delta_sph;
 pub mod dfsph;
+pub mod method;
 pub mod wcsph;
 
-/// The pressure solver of a world, chosen once at construction and dispatched once per step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Solver {
-    /// The seed's weakly-compressible SPH: summation density, Tait equation of state.
-    #[default]
-    Wcsph,
-    /// Weakly-compressible SPH with the continuity equation and density diffusion (delta-SPH,
-    /// Molteni & Colagrossi 2009; Antuono et al. 2010): smooth pressure fields, full density
-    /// at free surfaces.
-    DeltaSph,
-    /// Divergence-free SPH (Bender & Koschier 2015), implicit and incompressible: density
-    /// error below a tolerance at time steps bounded by the flow speed, not the sound speed.
-    Dfsph,
+pub use method::{Method, Phase, SolverStats, STABILITY};
+
+use crate::kernel::Kernel;
+use crate::params::Solver;
+use crate::real::Real;
+
+/// Defines [`Methods`] from the list of methods: one variant per solver, each holding that
+/// method's state, made from its `params::Solver` value.
+macro_rules! methods {
+    ($($variant:ident => $module:ident::$ty:ident),* $(,)?) => {
+        /// The method of a world with its state, one variant per solver.
+        #[derive(Clone, Debug)]
+        pub enum Methods<T: Real> {
+            $(
+                #[doc = concat!("[`", stringify!($ty), "`]")]
+                $variant($module::$ty<T>)
+            ),*
+        }
+
+        impl<T: Real> Methods<T> {
+            /// The method `solver`, with empty state.
+            pub fn new(solver: Solver) -> Self {
+                match solver {
+                    $(Solver::$variant => Self::$variant(Default::default())),*
+                }
+            }
+
+            /// The method as a trait object (the one dispatch per phase).
+            pub fn get<K: Kernel>(&mut self) -> &mut dyn Method<T, K> {
+                match self {
+                    $(Self::$variant(m) => m),*
+                }
+            }
+
+            /// Read-only [`Methods::get`].
+            pub fn get_ref<K: Kernel>(&self) -> &dyn Method<T, K> {
+                match self {
+                    $(Self::$variant(m) => m),*
+                }
+            }
+        }
+    };
 }
 
-impl Solver {
-    /// All solvers.
-    pub const ALL: [Self; 3] = [Self::Wcsph, Self::DeltaSph, Self::Dfsph];
-
-    /// "wcsph", "delta_sph" or "dfsph".
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Wcsph => "wcsph",
-            Self::DeltaSph => "delta_sph",
-            Self::Dfsph => "dfsph",
-        }
-    }
-
-    /// The solver called `name`.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.name() == name)
-    }
-
-    /// Whether density is a state variable advanced by the continuity equation (rather than
-    /// summed from positions).
-    pub fn evolves_density(self) -> bool {
-        self == Self::DeltaSph
-    }
-
-    /// Whether the solver has sound waves (a numerical sound speed bounds its time step).
-    pub fn compressible(self) -> bool {
-        self != Self::Dfsph
-    }
+methods! {
+    Wcsph => wcsph::Wcsph,
+    DeltaSph => delta_sph::DeltaSph,
+    Dfsph => dfsph::Dfsph,
 }

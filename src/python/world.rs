@@ -1,291 +1,72 @@
-//! The pyo3 bindings: `sloshy._core.SphWorld` and helpers. This module only converts
-//! arguments and results and maps errors to exceptions; the physics lives in the core.
+//! The `SphWorld` class: a core [`World`] of the precision and kernel chosen at construction,
+//! with its thread pool. Every method converts its arguments, calls the core on the pool
+//! without the GIL, and converts the result.
 
+use super::convert::{
+    array2, bool_arg, choice_arg, float_arg, index_range, int_arg, numbers_arg, opt_float_arg,
+    pair_arg, pairs_array, points_arg,
+};
+use super::errors::{guarded, preflight_error, preflight_warnings, to_py_err};
 use crate::error::SphError;
-use crate::kernel::{CubicSpline, KernelKind, QuinticSpline, WendlandC2};
-use crate::sampling;
-use crate::solver::wcsph::ViscosityForm;
-use crate::solver::Solver;
-use crate::world::{Params, TimeStep, WallModel, WallSlip, World};
-use numpy::ndarray::{Array1, Array2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use crate::kernel::{self, for_each_kernel};
+use crate::params::{Choice, KernelKind, Params, Precision, PreflightMode};
+use crate::real::Real;
+use crate::timestep::{Condition, RECOMMENDED};
+use crate::world::{Progress, World};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use pyo3::types::PyDict;
 use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
-
-pyo3::create_exception!(
-    sloshy,
-    DivergenceError,
-    PyRuntimeError,
-    "Raised by SphWorld.step() when a step produces a non-finite position or velocity, or \
-     moves a fluid particle out of the domain. The world keeps its state from before that \
-     step. Attributes: step (the failed step's number), time (simulated time at its start), \
-     particle (insertion index of the first fluid particle at fault), reason."
-);
-
-pyo3::create_exception!(
-    sloshy,
-    PreflightWarning,
-    pyo3::exceptions::PyUserWarning,
-    "Warned by SphWorld.step() before the first step after a change when the pre-flight \
-     checks find a problem: fluid particles closer than half the spacing or coincident, fluid \
-     inside walls, or a fixed dt above a stability limit. SphWorld(preflight=\"error\") raises \
-     PreflightError instead; preflight=\"off\" skips the checks."
-);
-
-pyo3::create_exception!(
-    sloshy,
-    PreflightError,
-    PyValueError,
-    "Raised by SphWorld.step() with preflight=\"error\" when the pre-flight checks find a \
-     problem (see PreflightWarning); nothing is stepped. Attribute: findings, a list of \
-     (code, message) pairs."
-);
 
 /// How long `step(n)` runs without the GIL before it checks for Ctrl-C.
 const SIGNAL_CHECK: Duration = Duration::from_millis(50);
 
-fn to_py_err(py: Python<'_>, e: SphError) -> PyErr {
-    match &e {
-        SphError::InvalidArgument { .. } => PyValueError::new_err(e.to_string()),
-        SphError::Divergence {
-            step,
-            time,
-            particle,
-            reason,
-        } => {
-            let err = DivergenceError::new_err(e.to_string());
-            let value = err.value(py);
-            let set = || -> PyResult<()> {
-                value.setattr("step", *step)?;
-                value.setattr("time", *time)?;
-                value.setattr("particle", *particle)?;
-                value.setattr("reason", *reason)?;
-                Ok(())
-            };
-            match set() {
-                Ok(()) => err,
-                Err(e) => e,
+/// Defines the worlds of every precision x kernel from the kernel list: `AnyWorld` (one
+/// variant per precision) of `KernelWorld` (one per kernel), and `KernelWorld::new`.
+macro_rules! worlds {
+    ([$($k:ident),*]) => {
+        /// A world of one kernel, in precision `T`.
+        enum KernelWorld<T: Real> {
+            $($k(World<T, kernel::$k>)),*
+        }
+
+        impl<T: Real> KernelWorld<T> {
+            fn new(params: Params) -> Result<Self, SphError> {
+                Ok(match params.kernel {
+                    $(KernelKind::$k => Self::$k(World::new(params)?)),*
+                })
             }
         }
-    }
+    };
 }
+for_each_kernel!(worlds);
 
-/// Runs `f`, turning a Rust panic (a bug) into a RuntimeError instead of letting it reach
-/// Python as a PanicException.
-fn guarded<R>(f: impl FnOnce() -> R) -> PyResult<R> {
-    catch_unwind(AssertUnwindSafe(f)).map_err(|payload| {
-        let what = payload
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| payload.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "unknown panic".into());
-        PyRuntimeError::new_err(format!("sloshy internal error (please report): {what}"))
-    })
-}
-
-/// Reads `obj` as an (N, 2) array of finite-or-not float64 rows (finiteness is the core's
-/// check). Accepts any array-like of real numbers; an empty sequence gives N = 0.
-fn points_arg(py: Python<'_>, name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 2]>> {
-    let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj,))
-        .map_err(|e| PyValueError::new_err(format!("{name}: cannot be read as an array: {e}")))?;
-    let dtype = arr.getattr("dtype")?;
-    let kind: String = dtype.getattr("kind")?.extract()?;
-    if !matches!(kind.as_str(), "f" | "i" | "u") {
-        return Err(PyTypeError::new_err(format!(
-            "{name}: must be real numbers, got an array of dtype {}",
-            dtype.str()?
-        )));
-    }
-    let arr = np.call_method1("ascontiguousarray", (arr, "float64"))?;
-    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
-    if shape.iter().product::<usize>() == 0
-        && shape.len() <= 2
-        && shape.get(1).is_none_or(|&c| c == 2 || shape[0] == 0)
-    {
-        return Ok(Vec::new());
-    }
-    if shape.len() != 2 || shape[1] != 2 {
-        return Err(PyValueError::new_err(format!(
-            "{name}: must have shape (N, 2), got {shape:?}"
-        )));
-    }
-    let view: PyReadonlyArray2<'_, f64> = arr.extract()?;
-    let data = view.as_slice()?;
-    Ok(data.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
-}
-
-/// Reads `obj` as `len` real numbers (any array-like of that size).
-fn numbers_arg(
-    py: Python<'_>,
-    name: &str,
-    obj: &Bound<'_, PyAny>,
-    len: usize,
-) -> PyResult<Vec<f64>> {
-    let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj,))
-        .map_err(|e| PyValueError::new_err(format!("{name}: cannot be read as numbers: {e}")))?;
-    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
-    if !matches!(kind.as_str(), "f" | "i" | "u") {
-        return Err(PyTypeError::new_err(format!(
-            "{name}: must be {len} real numbers"
-        )));
-    }
-    let flat = arr
-        .call_method1("astype", ("float64",))?
-        .call_method0("ravel")?;
-    let v: Vec<f64> = flat.call_method0("tolist")?.extract()?;
-    if v.len() != len {
-        return Err(PyValueError::new_err(format!(
-            "{name}: must be {len} numbers, got {}",
-            v.len()
-        )));
-    }
-    Ok(v)
-}
-
-/// Reads `obj` as an integer in `min..=max`: ValueError outside (also for huge integers, which
-/// pyo3 would report as OverflowError), TypeError for non-integers.
-fn int_arg(name: &str, obj: &Bound<'_, PyAny>, min: i64, max: i64) -> PyResult<i64> {
-    let py = obj.py();
-    match obj.extract::<i64>() {
-        Ok(v) if (min..=max).contains(&v) => Ok(v),
-        Ok(v) => Err(PyValueError::new_err(format!(
-            "{name}: must be from {min} to {max}, got {v}"
-        ))),
-        Err(e) if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) => {
-            Err(PyValueError::new_err(format!(
-                "{name}: must be from {min} to {max}, got {}",
-                obj.str()?
-            )))
-        }
-        Err(_) => Err(PyTypeError::new_err(format!(
-            "{name}: must be an integer, got {}",
-            type_name(obj)
-        ))),
-    }
-}
-
-fn type_name(obj: &Bound<'_, PyAny>) -> String {
-    obj.get_type()
-        .name()
-        .map(|n| n.to_string())
-        .unwrap_or_else(|_| "?".into())
-}
-
-/// A real number (int, float or numpy scalar; not bool); None gives `default`.
-fn float_arg(name: &str, obj: Option<&Bound<'_, PyAny>>, default: f64) -> PyResult<f64> {
-    Ok(opt_float_arg(name, obj)?.unwrap_or(default))
-}
-
-/// A real number, or None.
-fn opt_float_arg(name: &str, obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
-    match obj {
-        None => Ok(None),
-        Some(o) if o.is_none() => Ok(None),
-        Some(o) if o.is_instance_of::<pyo3::types::PyBool>() => Err(PyTypeError::new_err(format!(
-            "{name}: must be a real number, got bool"
-        ))),
-        Some(o) => o.extract::<f64>().map(Some).map_err(|_| {
-            PyTypeError::new_err(format!(
-                "{name}: must be a real number, got {}",
-                type_name(o)
-            ))
-        }),
-    }
-}
-
-/// True or False (numpy bools too); None gives `default`.
-fn bool_arg(name: &str, obj: Option<&Bound<'_, PyAny>>, default: bool) -> PyResult<bool> {
-    match obj {
-        None => Ok(default),
-        Some(o) => o.extract::<bool>().map_err(|_| {
-            PyTypeError::new_err(format!(
-                "{name}: must be True or False, got {}",
-                type_name(o)
-            ))
-        }),
-    }
-}
-
-/// A string; None gives `default`.
-fn str_arg(name: &str, obj: Option<&Bound<'_, PyAny>>, default: &str) -> PyResult<String> {
-    match obj {
-        None => Ok(default.to_string()),
-        Some(o) => o.extract::<String>().map_err(|_| {
-            PyTypeError::new_err(format!("{name}: must be a string, got {}", type_name(o)))
-        }),
-    }
-}
-
-fn array2<'py>(py: Python<'py>, rows: Vec<[f64; 2]>) -> Bound<'py, PyArray2<f64>> {
-    let n = rows.len();
-    Array2::from_shape_vec((n, 2), rows.into_flattened())
-        .expect("n x 2 elements")
-        .into_pyarray(py)
-}
-
-fn pairs_array<'py>(py: Python<'py>, pairs: Vec<[u32; 2]>) -> Bound<'py, PyArray2<i64>> {
-    let n = pairs.len();
-    let flat: Vec<i64> = pairs
-        .into_iter()
-        .flat_map(|[a, b]| [a as i64, b as i64])
-        .collect();
-    Array2::from_shape_vec((n, 2), flat)
-        .expect("n x 2 elements")
-        .into_pyarray(py)
-}
-
-fn index_range<'py>(py: Python<'py>, r: std::ops::Range<usize>) -> Bound<'py, PyArray1<i64>> {
-    Array1::from_iter(r.map(|i| i as i64)).into_pyarray(py)
-}
-
-/// A world in the precision chosen at construction.
+/// A world in the precision and with the kernel chosen at construction.
 enum AnyWorld {
-    F32(World<f32, CubicSpline>),
-    F64(World<f64, CubicSpline>),
-    F32Wendland(World<f32, WendlandC2>),
-    F64Wendland(World<f64, WendlandC2>),
-    F32Quintic(World<f32, QuinticSpline>),
-    F64Quintic(World<f64, QuinticSpline>),
+    F32(KernelWorld<f32>),
+    F64(KernelWorld<f64>),
+}
+
+/// The match arms of [`with!`] from the kernel list.
+macro_rules! with_kernels {
+    ([$($k:ident),*], $world:expr, $w:ident, $body:expr) => {
+        match $world {
+            $(
+                AnyWorld::F32(KernelWorld::$k($w)) => $body,
+                AnyWorld::F64(KernelWorld::$k($w)) => $body,
+            )*
+        }
+    };
 }
 
 /// `with!(self.world, w => expr)` evaluates `expr` with `w` bound to the concrete world: one
 /// branch per call, then monomorphized code (precision and kernel never branch per pair).
 macro_rules! with {
     ($world:expr, $w:ident => $body:expr) => {
-        match $world {
-            AnyWorld::F32($w) => $body,
-            AnyWorld::F64($w) => $body,
-            AnyWorld::F32Wendland($w) => $body,
-            AnyWorld::F64Wendland($w) => $body,
-            AnyWorld::F32Quintic($w) => $body,
-            AnyWorld::F64Quintic($w) => $body,
-        }
+        for_each_kernel!(with_kernels, $world, $w, $body)
     };
-}
-
-/// What the pre-flight checks do with a finding.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Preflight {
-    Warn,
-    Error,
-    Off,
-}
-
-impl Preflight {
-    fn name(self) -> &'static str {
-        match self {
-            Self::Warn => "warn",
-            Self::Error => "error",
-            Self::Off => "off",
-        }
-    }
 }
 
 fn default_pool() -> Arc<rayon::ThreadPool> {
@@ -361,45 +142,20 @@ pub struct SphWorld {
     threads: Option<usize>,
     /// Set when an internal error (a caught panic) may have left the world inconsistent.
     poisoned: bool,
-    preflight: Preflight,
-    /// The pre-flight checks ran since the last change (particles added, dt set).
-    checked: bool,
 }
 
 impl SphWorld {
-    /// The pre-flight checks, once after each change: warnings (PreflightWarning) or, with
-    /// preflight="error", a PreflightError; nothing when off or already checked.
+    /// The pre-flight checks due before stepping (the core decides when and keeps the mode):
+    /// warnings (PreflightWarning) or, with preflight="error", a PreflightError.
     fn run_preflight(&mut self, py: Python<'_>) -> PyResult<()> {
-        if self.checked || self.preflight == Preflight::Off {
-            return Ok(());
-        }
-        let found = self.run(py, |world| with!(world, w => w.preflight()))?;
+        let found = self.run(py, |world| with!(world, w => w.preflight_due()))?;
         if found.is_empty() {
-            self.checked = true;
             return Ok(());
         }
-        if self.preflight == Preflight::Error {
-            let text: Vec<String> = found
-                .iter()
-                .map(|f| format!("{}: {}", f.code, f.message))
-                .collect();
-            let err = PreflightError::new_err(format!(
-                "pre-flight checks failed (nothing was stepped):\n{}",
-                text.join("\n")
-            ));
-            let pairs: Vec<(&str, String)> =
-                found.into_iter().map(|f| (f.code, f.message)).collect();
-            err.value(py).setattr("findings", pairs)?;
-            return Err(err);
+        match with!(&self.world, w => w.params().preflight) {
+            PreflightMode::Error => Err(preflight_error(py, found)),
+            _ => preflight_warnings(py, found),
         }
-        let category = py.get_type::<PreflightWarning>();
-        for f in found {
-            let msg = std::ffi::CString::new(format!("{}: {}", f.code, f.message))
-                .unwrap_or_else(|_| c"pre-flight finding".to_owned());
-            PyErr::warn(py, &category, &msg, 1)?;
-        }
-        self.checked = true;
-        Ok(())
     }
 
     /// Runs `f` on this world's thread pool without the GIL, panics turned into errors (after
@@ -478,23 +234,9 @@ impl SphWorld {
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
-        let gravity = match gravity {
-            Some(g) => {
-                let v = numbers_arg(py, "gravity", g, 2)?;
-                [v[0], v[1]]
-            }
-            None => d.gravity,
-        };
         let threads = threads
             .map(|t| int_arg("threads", t, 1, 4096))
             .transpose()?;
-        let body_force = match body_force {
-            Some(b) => {
-                let v = numbers_arg(py, "body_force", b, 2)?;
-                [v[0], v[1]]
-            }
-            None => d.body_force,
-        };
         let periodic = match periodic {
             None => d.periodic,
             Some(p) => {
@@ -506,61 +248,6 @@ impl SphWorld {
                 [v[0], v[1]]
             }
         };
-        let wall_model = match str_arg("wall_model", wall_model, "summation")?.as_str() {
-            "summation" => WallModel::Summation,
-            "adami" => WallModel::Adami,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "wall_model: must be \"summation\" or \"adami\", got {other:?}"
-                )))
-            }
-        };
-        let wall_slip = match str_arg("wall_slip", wall_slip, "no-slip")?.as_str() {
-            "no-slip" => WallSlip::NoSlip,
-            "free-slip" => WallSlip::FreeSlip,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "wall_slip: must be \"no-slip\" or \"free-slip\", got {other:?}"
-                )))
-            }
-        };
-        let precision = str_arg("precision", precision, "f64")?;
-        let kernel = {
-            let k = str_arg("kernel", kernel, "cubic_spline")?;
-            KernelKind::from_name(&k).ok_or_else(|| {
-                PyValueError::new_err(format!(
-                    "kernel: must be \"cubic_spline\", \"wendland_c2\" or \"quintic_spline\", got {k:?}"
-                ))
-            })?
-        };
-        let solver = {
-            let k = str_arg("solver", solver, "wcsph")?;
-            Solver::from_name(&k).ok_or_else(|| {
-                PyValueError::new_err(format!(
-                    "solver: must be \"wcsph\", \"delta_sph\" or \"dfsph\", got {k:?}"
-                ))
-            })?
-        };
-        let time_step = match str_arg("time_step", time_step, "fixed")?.as_str() {
-            "fixed" => TimeStep::Fixed,
-            "adaptive" => TimeStep::Adaptive,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "time_step: must be \"fixed\" or \"adaptive\", got {other:?}"
-                )))
-            }
-        };
-        let preflight = match str_arg("preflight", preflight, "warn")?.as_str() {
-            "warn" => Preflight::Warn,
-            "error" => Preflight::Error,
-            "off" => Preflight::Off,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "preflight: must be \"warn\", \"error\" or \"off\", got {other:?}"
-                )))
-            }
-        };
-        let viscosity_form = str_arg("viscosity_form", viscosity_form, "symmetric")?;
         let domain = match domain {
             Some(d) => {
                 let v = numbers_arg(py, "domain", d, 4)?;
@@ -568,20 +255,12 @@ impl SphWorld {
             }
             None => None,
         };
-        let viscosity_form = match viscosity_form.as_str() {
-            "symmetric" => ViscosityForm::Symmetric,
-            "seed" => ViscosityForm::Seed,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "viscosity_form: must be \"symmetric\" or \"seed\", got {other:?}"
-                )))
-            }
-        };
+        let precision: Precision = choice_arg(precision)?;
         let params = Params {
             h: float_arg("h", h, d.h)?,
             spacing: opt_float_arg("spacing", spacing)?,
             rest_density: float_arg("rest_density", rest_density, d.rest_density)?,
-            gravity,
+            gravity: pair_arg(py, "gravity", gravity, d.gravity)?,
             viscosity: float_arg("viscosity", viscosity, d.viscosity)?,
             gamma: float_arg("gamma", gamma, d.gamma)?,
             sound_speed: opt_float_arg("sound_speed", sound_speed)?,
@@ -589,13 +268,13 @@ impl SphWorld {
             dt: float_arg("dt", dt, d.dt)?,
             domain,
             clamp_pressure: bool_arg("clamp_pressure", clamp_pressure, d.clamp_pressure)?,
-            viscosity_form,
+            viscosity_form: choice_arg(viscosity_form)?,
             neighbor_lists: bool_arg("neighbor_lists", neighbor_lists, d.neighbor_lists)?,
             periodic,
-            body_force,
+            body_force: pair_arg(py, "body_force", body_force, d.body_force)?,
             ramp_time: float_arg("ramp_time", ramp_time, d.ramp_time)?,
-            wall_model,
-            wall_slip,
+            wall_model: choice_arg(wall_model)?,
+            wall_slip: choice_arg(wall_slip)?,
             background_pressure: float_arg(
                 "background_pressure",
                 background_pressure,
@@ -606,9 +285,9 @@ impl SphWorld {
                 particle_shifting,
                 d.particle_shifting,
             )?,
-            kernel,
-            solver,
-            time_step,
+            kernel: choice_arg(kernel)?,
+            solver: choice_arg(solver)?,
+            time_step: choice_arg(time_step)?,
             dt_safety: float_arg("dt_safety", dt_safety, d.dt_safety)?,
             density_diffusion: float_arg(
                 "density_diffusion",
@@ -624,29 +303,13 @@ impl SphWorld {
                 .map(|m| int_arg("max_iterations", m, 1, 100_000))
                 .transpose()?
                 .map_or(d.max_iterations, |m| m as u32),
+            preflight: choice_arg(preflight)?,
         };
-        let double = match precision.as_str() {
-            "f64" | "float64" => true,
-            "f32" | "float32" => false,
-            other => {
-                return Err(PyValueError::new_err(format!(
-                    "precision: must be \"f64\" or \"f32\", got {other:?}"
-                )))
-            }
-        };
-        macro_rules! build {
-            ($variant:ident) => {
-                AnyWorld::$variant(World::new(params).map_err(|e| to_py_err(py, e))?)
-            };
+        let world = match precision {
+            Precision::F64 => KernelWorld::new(params).map(AnyWorld::F64),
+            Precision::F32 => KernelWorld::new(params).map(AnyWorld::F32),
         }
-        let world = match (double, kernel) {
-            (true, KernelKind::CubicSpline) => build!(F64),
-            (false, KernelKind::CubicSpline) => build!(F32),
-            (true, KernelKind::WendlandC2) => build!(F64Wendland),
-            (false, KernelKind::WendlandC2) => build!(F32Wendland),
-            (true, KernelKind::QuinticSpline) => build!(F64Quintic),
-            (false, KernelKind::QuinticSpline) => build!(F32Quintic),
-        };
+        .map_err(|e| to_py_err(py, e))?;
         let pool = match threads {
             None => default_pool(),
             Some(t) => Arc::new(
@@ -664,8 +327,6 @@ impl SphWorld {
             pool,
             threads: threads.map(|t| t as usize),
             poisoned: false,
-            preflight,
-            checked: false,
         })
     }
 
@@ -679,7 +340,6 @@ impl SphWorld {
         positions: &Bound<'py, PyAny>,
         velocities: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        self.checked = false;
         let pos = points_arg(py, "positions", positions)?;
         let vel = velocities
             .map(|v| points_arg(py, "velocities", v))
@@ -706,7 +366,6 @@ impl SphWorld {
         velocity: Option<&Bound<'py, PyAny>>,
         moving: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        self.checked = false;
         let pos = points_arg(py, "positions", positions)?;
         let n = pos.len();
         // one velocity for all (2 numbers) or one per particle ((M, 2))
@@ -775,17 +434,62 @@ impl SphWorld {
         Ok(v.into_pyarray(py))
     }
 
-    /// Sets the step count, simulated time and the time sum's carried round-off (used when
-    /// restoring a checkpoint).
+    /// The clock as (steps, time, carry): the steps taken, the simulated time and the round-off
+    /// its compensated sum carries to the next step (for checkpoints: a restored clock then
+    /// ticks bitwise as the original).
+    #[getter]
+    fn clock(&self) -> (u64, f64, f64) {
+        with!(&self.world, w => (w.steps(), w.time(), w.time_carry()))
+    }
+
+    /// Sets the clock (see `clock`), as when restoring a checkpoint. A clock past step 0 is a
+    /// run in progress: the pre-flight checks (which are for a scene's start) are then not run
+    /// again until the next change.
     #[pyo3(signature = (steps, time, carry = 0.0))]
-    fn _set_clock(&mut self, py: Python<'_>, steps: u64, time: f64, carry: f64) -> PyResult<()> {
+    fn set_clock(&mut self, py: Python<'_>, steps: u64, time: f64, carry: f64) -> PyResult<()> {
         with!(&mut self.world, w => w.set_clock(steps, time, carry)).map_err(|e| to_py_err(py, e))
     }
 
-    /// The round-off carried by the compensated time sum (for checkpoints).
-    #[getter]
-    fn _time_carry(&self) -> f64 {
-        with!(&self.world, w => w.time_carry())
+    /// The per-particle state the solver carries from step to step, as a dict from field name
+    /// to a float64 array in insertion order: delta_sph {"densities"}, dfsph {"stiffness"}
+    /// (its warm start), wcsph {}. With set_solver_state, what a checkpoint needs beyond the
+    /// particles and the clock.
+    fn solver_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (name, values) in with!(&self.world, w => w.solver_state()) {
+            d.set_item(name, values.into_pyarray(py))?;
+        }
+        Ok(d)
+    }
+
+    /// Restores solver_state(): a dict with exactly the fields this solver carries. Rejected
+    /// input raises ValueError and changes nothing.
+    fn set_solver_state(&mut self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        let mut fields: Vec<(String, Vec<f64>)> = Vec::new();
+        for (k, v) in state.iter() {
+            let name: String = k
+                .extract()
+                .map_err(|_| PyTypeError::new_err("state: keys must be field names (str)"))?;
+            let values: Vec<f64> = py
+                .import("numpy")?
+                .call_method1("asarray", (v, "float64"))?
+                .call_method0("ravel")?
+                .call_method0("tolist")?
+                .extract()?;
+            fields.push((name, values));
+        }
+        let fields: Vec<(&str, Vec<f64>)> = fields
+            .iter_mut()
+            .map(|(k, v)| (k.as_str(), std::mem::take(v)))
+            .collect();
+        self.run(py, |world| with!(world, w => w.set_solver_state(&fields)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Marks the pre-flight checks as done until the next change (for a caller that ran
+    /// check() itself and reported its findings).
+    fn skip_preflight(&mut self) {
+        with!(&mut self.world, w => w.skip_preflight())
     }
 
     /// Every constructor argument of this world, as a dict (with dt as it is now).
@@ -824,7 +528,7 @@ impl SphWorld {
         d.set_item("density_diffusion", p.density_diffusion)?;
         d.set_item("density_tolerance", p.density_tolerance)?;
         d.set_item("max_iterations", p.max_iterations)?;
-        d.set_item("preflight", self.preflight.name())?;
+        d.set_item("preflight", p.preflight.name())?;
         Ok(d)
     }
 
@@ -882,22 +586,11 @@ impl SphWorld {
         }
         let mut remaining = n as u64;
         while remaining > 0 {
-            let (done, result) = self.run(py, |world| {
+            let done = self.run(py, |world| {
                 let start = Instant::now();
-                let mut done = 0;
-                while done < remaining {
-                    if let Err(e) = with!(&mut *world, w => w.step()) {
-                        return (done, Err(e));
-                    }
-                    done += 1;
-                    if start.elapsed() > SIGNAL_CHECK {
-                        break;
-                    }
-                }
-                (done, Ok(()))
+                with!(world, w => w.step_n_paused(remaining, || start.elapsed() > SIGNAL_CHECK))
             })?;
-            remaining -= done;
-            result.map_err(|e| to_py_err(py, e))?;
+            remaining -= done.map_err(|e| to_py_err(py, e))?;
             py.check_signals()?;
         }
         Ok(())
@@ -920,72 +613,17 @@ impl SphWorld {
             self.run_preflight(py)?;
         }
         loop {
-            let (done, result) = self.run(py, |world| {
+            let progress = self.run(py, |world| {
                 let start = Instant::now();
-                with!(&mut *world, w => {
-                    // a fixed step covers the whole span at once (it checks signals via step());
-                    // an adaptive one steps in slices of SIGNAL_CHECK
-                    if w.params().time_step == TimeStep::Fixed {
-                        let n = ((t_end - w.time()) / w.params().dt).round().max(0.0) as u64;
-                        let mut k = 0;
-                        while k < n {
-                            if let Err(e) = w.step() {
-                                return (true, Err(e));
-                            }
-                            k += 1;
-                            if start.elapsed() > SIGNAL_CHECK && k < n {
-                                return (false, Ok(()));
-                            }
-                        }
-                        (true, Ok(()))
-                    } else {
-                        loop {
-                            if t_end - w.time() <= 1e-9 * w.params().dt {
-                                return (true, Ok(()));
-                            }
-                            let cap = t_end - w.time();
-                            if let Err(e) = w.step_capped_public(cap) {
-                                return (true, Err(e));
-                            }
-                            if start.elapsed() > SIGNAL_CHECK {
-                                return (false, Ok(()));
-                            }
-                        }
-                    }
-                })
+                with!(world, w => w.step_until_paused(t_end, || start.elapsed() > SIGNAL_CHECK))
             })?;
-            result.map_err(|e| to_py_err(py, e))?;
+            let progress = progress.map_err(|e| to_py_err(py, e))?;
             py.check_signals()?;
-            if done {
+            if progress == Progress::Done {
                 break;
             }
         }
         Ok(with!(&self.world, w => w.steps()) - start)
-    }
-
-    /// DFSPH's carried state (for checkpoints): the stiffness per particle, insertion order.
-    fn _dfsph_state<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        with!(&self.world, w => w.dfsph_state()).into_pyarray(py)
-    }
-
-    /// Restores _dfsph_state().
-    fn _set_dfsph_state(&mut self, py: Python<'_>, k: Vec<f64>) -> PyResult<()> {
-        self.run(py, |world| with!(world, w => w.set_dfsph_state(&k)))?
-            .map_err(|e| to_py_err(py, e))
-    }
-
-    /// Marks the pre-flight checks as done (a world restored from a checkpoint of a run in
-    /// progress).
-    fn _skip_preflight(&mut self) {
-        self.checked = true;
-    }
-
-    /// Replaces the fluid densities (insertion order): the state of solver="delta_sph" (used
-    /// when restoring a checkpoint). Other solvers recompute densities from positions, so
-    /// for them this raises ValueError.
-    fn _set_densities(&mut self, py: Python<'_>, values: Vec<f64>) -> PyResult<()> {
-        self.run(py, |world| with!(world, w => w.set_densities(&values)))?
-            .map_err(|e| to_py_err(py, e))
     }
 
     /// Fluid positions, (N, 2) float64, in insertion order (a copy).
@@ -1076,7 +714,6 @@ impl SphWorld {
 
     #[setter]
     fn set_dt(&mut self, py: Python<'_>, dt: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.checked = false;
         let dt = float_arg("dt", Some(dt), f64::NAN)?;
         with!(&mut self.world, w => w.set_dt(dt)).map_err(|e| to_py_err(py, e))
     }
@@ -1184,9 +821,10 @@ impl SphWorld {
     /// "binding" (the condition with the smallest limit), "recommended_dt", "stable_dt",
     /// "max_speed" and "max_acceleration".
     fn step_limits<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        use crate::stability::{stability_coefficients, Condition, RECOMMENDED};
-        let l = self.run(py, |world| with!(world, w => w.step_limits()))?;
-        let stab = stability_coefficients(with!(&self.world, w => w.params().solver));
+        let (l, stab) = self.run(
+            py,
+            |world| with!(world, w => (w.step_limits(), w.stability_coefficients())),
+        )?;
         let d = pyo3::types::PyDict::new(py);
         for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
             d.set_item(c.name(), (l.limit(c, &RECOMMENDED), l.limit(c, &stab)))?;
@@ -1232,10 +870,7 @@ impl SphWorld {
     /// "symmetric" or "seed".
     #[getter]
     fn viscosity_form(&self) -> &'static str {
-        match with!(&self.world, w => w.params().viscosity_form) {
-            ViscosityForm::Symmetric => "symmetric",
-            ViscosityForm::Seed => "seed",
-        }
+        with!(&self.world, w => w.params().viscosity_form).name()
     }
 
     /// Periodic axes (x, y).
@@ -1273,19 +908,13 @@ impl SphWorld {
     /// "summation" or "adami".
     #[getter]
     fn wall_model(&self) -> &'static str {
-        match with!(&self.world, w => w.params().wall_model) {
-            WallModel::Summation => "summation",
-            WallModel::Adami => "adami",
-        }
+        with!(&self.world, w => w.params().wall_model).name()
     }
 
     /// "no-slip" or "free-slip".
     #[getter]
     fn wall_slip(&self) -> &'static str {
-        match with!(&self.world, w => w.params().wall_slip) {
-            WallSlip::NoSlip => "no-slip",
-            WallSlip::FreeSlip => "free-slip",
-        }
+        with!(&self.world, w => w.params().wall_slip).name()
     }
 
     /// Prescribed wall velocities, (M, 2) float64, in insertion order (a copy).
@@ -1390,51 +1019,4 @@ impl SphWorld {
             w.n_fluid(), w.n_boundary(), w.steps(), w.time(), w.params().h, w.dt(), self.precision()
         ))
     }
-}
-
-/// The square lattice of spacing `spacing` filling the box of lower corner `lower` and
-/// size `size` (each side a whole multiple of the spacing), one particle per cell centre,
-/// as an (N, 2) float64 array.
-#[pyfunction]
-fn sample_lattice<'py>(
-    py: Python<'py>,
-    lower: &Bound<'py, PyAny>,
-    size: &Bound<'py, PyAny>,
-    spacing: f64,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let lo = numbers_arg(py, "lower", lower, 2)?;
-    let sz = numbers_arg(py, "size", size, 2)?;
-    let pts = guarded(|| sampling::lattice([lo[0], lo[1]], [sz[0], sz[1]], spacing))?
-        .map_err(|e| to_py_err(py, e))?;
-    Ok(array2(py, pts))
-}
-
-/// `layers` layers of wall particles of spacing `spacing` lining the inside of the box of
-/// lower corner `lower` and size `size` (the seed's tank walls), as an (M, 2) float64 array.
-#[pyfunction]
-fn sample_box_walls<'py>(
-    py: Python<'py>,
-    lower: &Bound<'py, PyAny>,
-    size: &Bound<'py, PyAny>,
-    spacing: f64,
-    layers: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let lo = numbers_arg(py, "lower", lower, 2)?;
-    let sz = numbers_arg(py, "size", size, 2)?;
-    let layers = int_arg("layers", layers, 1, i64::MAX)? as usize;
-    let pts = guarded(|| sampling::box_walls([lo[0], lo[1]], [sz[0], sz[1]], spacing, layers))?
-        .map_err(|e| to_py_err(py, e))?;
-    Ok(array2(py, pts))
-}
-
-#[pymodule]
-fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add_class::<SphWorld>()?;
-    m.add("DivergenceError", m.py().get_type::<DivergenceError>())?;
-    m.add("PreflightWarning", m.py().get_type::<PreflightWarning>())?;
-    m.add("PreflightError", m.py().get_type::<PreflightError>())?;
-    m.add_function(wrap_pyfunction!(sample_lattice, m)?)?;
-    m.add_function(wrap_pyfunction!(sample_box_walls, m)?)?;
-    Ok(())
 }

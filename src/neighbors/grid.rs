@@ -96,20 +96,6 @@ fn sort_by_cell<K: Ord + Sync>(
     });
 }
 
-/// `out[id[s]] = f(a[s])`: values stored in grid order (slot s holds the point with insertion
-/// index `id[s]`, a permutation) back in insertion order.
-pub fn to_insertion_order<X: Copy, Y: Copy + Default>(
-    id: &[u32],
-    a: &[X],
-    f: impl Fn(X) -> Y,
-) -> Vec<Y> {
-    let mut out = vec![Y::default(); a.len()];
-    for (&i, &v) in id.iter().zip(a) {
-        out[i as usize] = f(v);
-    }
-    out
-}
-
 /// A uniform grid of square cells over a point set, stored as a sort by cell.
 #[derive(Clone, Debug)]
 pub struct CellGrid<T: Real> {
@@ -204,24 +190,15 @@ impl<T: Real> CellGrid<T> {
         self.order.is_empty()
     }
 
-    /// Cells along x and y of the bounding box.
-    pub fn dims(&self) -> (usize, usize) {
-        (self.nx, self.ny)
-    }
-
     /// Number of stored cells (occupied cells only when sparse).
-    pub fn n_cells(&self) -> usize {
+    #[cfg(test)]
+    fn n_cells(&self) -> usize {
         self.cell_start.len() - 1
     }
 
     /// True when the grid stores only its occupied cells.
     pub fn is_sparse(&self) -> bool {
         self.sparse
-    }
-
-    /// Side of a cell along x and y.
-    pub fn cell_size(&self) -> [f64; 2] {
-        self.cell
     }
 
     /// Bounding box (lower, upper corner) of the points of the last build.

@@ -1,0 +1,234 @@
+//! Diagnostics: what a world reports about itself (describe(), energy, momentum, the largest
+//! compression, the neighbour graph). They read the world; the step never depends on them.
+
+use crate::kernel::Kernel;
+use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::params::{Choice, Params, TimeStep};
+use crate::particles::{Fluid, Walls};
+use crate::real::{vec_to, Real, Vector};
+use crate::solver::Method;
+use crate::timestep::{describe_condition, Condition, StepLimits, RECOMMENDED};
+use rayon::prelude::*;
+
+/// What [`describe`] reads.
+pub struct Report<'a, T: Real, K: Kernel> {
+    /// The parameters as given.
+    pub params: &'a Params,
+    /// The method.
+    pub method: &'a dyn Method<T, K>,
+    /// The fluid.
+    pub fluid: &'a Fluid<T>,
+    /// The walls.
+    pub walls: &'a Walls<T>,
+    /// The time-step limits of the current state.
+    pub limits: StepLimits,
+    /// The last step's length (before the first step: the given dt).
+    pub dt_now: f64,
+}
+
+/// A description of the world: solver, kernel, precision, the phases that run and those
+/// that are off, walls, and the time-step limits of the current state with the binding one.
+pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
+    let p = r.params;
+    let dx = p.resolved_spacing();
+    let support = K::SUPPORT * p.h;
+    // lattice points strictly inside the support (the kernel is 0 on its edge)
+    let reach = (support / dx).ceil() as i64;
+    let neighbours = (-reach..=reach)
+        .flat_map(|a| (-reach..=reach).map(move |b| (a, b)))
+        .filter(|&(a, b)| (a, b) != (0, 0) && ((a * a + b * b) as f64).sqrt() * dx < support)
+        .count();
+    let mut out = String::new();
+    let mut line = |s: String| {
+        out.push_str(&s);
+        out.push('\n');
+    };
+    line(format!(
+        "SphWorld: {} fluid and {} wall particles, precision {}",
+        r.fluid.len(),
+        r.walls.len(),
+        T::NAME
+    ));
+    line(format!("solver: {}", r.method.describe(p)));
+    line(format!(
+        "kernel: {}, h = {}, support {} ({} h), spacing dx = {} ({} neighbours on the lattice)",
+        K::NAME,
+        p.h,
+        support,
+        K::SUPPORT,
+        dx,
+        neighbours
+    ));
+    let on_off = |b: bool| if b { "on" } else { "off" };
+    let g = p.body_acceleration(f64::INFINITY);
+    line(format!(
+        "phases: neighbours (cell grid{}), density ({}), {}, body force g = ({}, {}){}, \
+         viscosity {}, particle shifting {}, integration (symplectic Euler)",
+        if p.neighbor_lists && r.method.records_lists() {
+            ", neighbour lists"
+        } else {
+            ""
+        },
+        r.method.density_phase(),
+        r.method.pressure_phase(p),
+        g[0],
+        g[1],
+        if p.ramp_time > 0.0 {
+            format!(" ramped over {}", p.ramp_time)
+        } else {
+            String::new()
+        },
+        if p.viscosity > 0.0 {
+            format!("nu = {} ({})", p.viscosity, p.viscosity_form.name())
+        } else {
+            "off".to_string()
+        },
+        if p.particle_shifting > 0.0 {
+            format!("A = {}", p.particle_shifting)
+        } else {
+            "off".to_string()
+        },
+    ));
+    line(format!(
+        "walls: {}",
+        if r.walls.is_empty() {
+            "none".to_string()
+        } else {
+            format!(
+                "{} particles ({} moving), {} model, {}",
+                r.walls.len(),
+                r.walls.n_moving(),
+                r.method.wall_phase(p),
+                p.wall_slip.name()
+            )
+        }
+    ));
+    line(format!(
+        "domain: {}; periodic: x {}, y {}",
+        match p.domain {
+            Some((lo, hi)) => format!("({}, {}) .. ({}, {})", lo[0], lo[1], hi[0], hi[1]),
+            None => "unbounded".to_string(),
+        },
+        on_off(p.periodic[0]),
+        on_off(p.periodic[1])
+    ));
+    line(match p.time_step {
+        TimeStep::Fixed => format!("time step: fixed, dt = {:e}", p.dt),
+        TimeStep::Adaptive => format!(
+            "time step: adaptive, {} x the smallest recommended limit, at most {:e} (last \
+             step: {:e})",
+            p.dt_safety, p.dt, r.dt_now
+        ),
+    });
+    let limits = r.limits;
+    let coef = r.method.stability_coefficients();
+    let (rec, rec_c) = limits.binding(&RECOMMENDED);
+    let (stab, stab_c) = limits.binding(&coef);
+    let mut parts = Vec::new();
+    for c in [Condition::Acoustic, Condition::Viscous, Condition::Force] {
+        let r = limits.limit(c, &RECOMMENDED);
+        if r.is_finite() {
+            parts.push(format!(
+                "{} {r:.3e} (stability {:.3e}; {})",
+                c.name(),
+                limits.limit(c, &coef),
+                describe_condition(c, &limits)
+            ));
+        }
+    }
+    line(format!(
+        "time-step limits now (|v|max = {:.4}, at least the free-fall speed; |a|max = {:.4}): {}",
+        limits.max_speed,
+        limits.max_acceleration,
+        if parts.is_empty() {
+            "none binds".to_string()
+        } else {
+            parts.join("; ")
+        }
+    ));
+    if rec.is_finite() {
+        line(format!(
+            "binding: {} (recommended dt {rec:.3e}); {}: dt / stability limit = {:.2}",
+            rec_c.name(),
+            stab_c.name(),
+            r.dt_now / stab
+        ));
+    }
+    out
+}
+
+/// Kinetic energy of fluid of particle mass `mass` and velocities `v`, sum of m0 |v|^2 / 2,
+/// in a fixed order.
+pub fn kinetic_energy<T: Real>(mass: T, v: &[T::V]) -> f64 {
+    let s = chunked_sum(v, |v| {
+        let (x, y) = (v.x().to_f64(), v.y().to_f64());
+        [x * x + y * y, 0.0]
+    });
+    0.5 * mass.to_f64() * s[0]
+}
+
+/// Linear momentum, sum of m0 v, in a fixed order.
+pub fn linear_momentum<T: Real>(mass: T, v: &[T::V]) -> [f64; 2] {
+    let s = chunked_sum(v, |v| vec_to::<T>(v));
+    let m = mass.to_f64();
+    [m * s[0], m * s[1]]
+}
+
+/// Largest compression max_i (rho_i / rho0 - 1) (0 without fluid).
+pub fn max_density_error<T: Real>(rho: &[T], rho0: f64) -> f64 {
+    rho.par_iter()
+        .map(|r| r.to_f64() / rho0 - 1.0)
+        .reduce(|| f64::NEG_INFINITY, f64::max)
+        .max(if rho.is_empty() {
+            0.0
+        } else {
+            f64::NEG_INFINITY
+        })
+}
+
+/// All ordered pairs (i, j), i != j, of fluid particles closer than `radius_sq`'s root, as
+/// insertion indices, sorted.
+pub fn fluid_pairs<T: Real>(fluid: &Fluid<T>, grid: &CellGrid<T>, radius_sq: T) -> Vec<[u32; 2]> {
+    let (x, id) = (&fluid.x, &fluid.id);
+    let mut out = Vec::new();
+    for (i, &xi) in x.iter().enumerate() {
+        for_each_neighbor_any(grid, x, xi, radius_sq, |j, _, _| {
+            if j != i {
+                out.push([id[i], id[j]]);
+            }
+        });
+    }
+    out.sort_unstable();
+    out
+}
+
+/// All pairs (fluid i, wall b) closer than `radius_sq`'s root, as insertion indices, sorted.
+pub fn wall_pairs<T: Real>(fluid: &Fluid<T>, walls: &Walls<T>, radius_sq: T) -> Vec<[u32; 2]> {
+    let mut out = Vec::new();
+    if let Some(b) = walls.view() {
+        for (i, &xi) in fluid.x.iter().enumerate() {
+            for_each_neighbor_any(b.grid, b.x, xi, radius_sq, |j, _, _| {
+                out.push([fluid.id[i], walls.insertion_index(j) as u32]);
+            });
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// Sum of `f` over `a` in a fixed order: fixed-size chunks summed in parallel, then the
+/// partial sums added in order, so the result does not depend on the thread count.
+fn chunked_sum<X: Copy + Sync>(a: &[X], f: impl Fn(X) -> [f64; 2] + Sync) -> [f64; 2] {
+    let partial: Vec<[f64; 2]> = a
+        .par_chunks(4096)
+        .map(|c| {
+            c.iter().fold([0.0, 0.0], |s, &x| {
+                let v = f(x);
+                [s[0] + v[0], s[1] + v[1]]
+            })
+        })
+        .collect();
+    partial
+        .iter()
+        .fold([0.0, 0.0], |s, v| [s[0] + v[0], s[1] + v[1]])
+}

@@ -1,0 +1,34 @@
+//! Neighbour lists: each particle's neighbours recorded by one pass and read by the next.
+
+/// Fluid neighbour lists, recorded by the density pass and read by the force pass: for slot
+/// i, the slots j != i (r_ij > 0) within the support, in the order cell iteration visits them,
+/// so forces from lists are bitwise equal to forces from cells. Fixed capacity `stride` per
+/// particle; a particle with more neighbours is marked overflowed and iterates cells.
+#[derive(Clone, Debug, Default)]
+pub struct NeighborLists {
+    /// Capacity per particle.
+    pub stride: usize,
+    /// `stride` slots per particle.
+    pub slots: Vec<u32>,
+    /// Neighbours recorded per particle, or `OVERFLOW`.
+    pub counts: Vec<u16>,
+}
+
+/// `NeighborLists::counts` value of a particle whose neighbours did not fit.
+pub const OVERFLOW: u16 = u16::MAX;
+
+impl NeighborLists {
+    /// Lists for `n` particles, `stride` neighbours each.
+    pub fn resize(&mut self, n: usize, stride: usize) {
+        self.stride = stride;
+        self.slots.resize(n * stride, 0);
+        self.counts.resize(n, 0);
+    }
+
+    /// The recorded neighbours of slot i (None when it overflowed).
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> Option<&[u32]> {
+        let c = self.counts[i];
+        (c != OVERFLOW).then(|| &self.slots[i * self.stride..i * self.stride + c as usize])
+    }
+}

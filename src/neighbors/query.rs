@@ -1,0 +1,45 @@
+//! Fixed-radius neighbour queries over a [`CellGrid`]: the one loop that visits the points of
+//! the 3 x 3 cell block around a query point and keeps those within the radius.
+
+use super::grid::CellGrid;
+use crate::real::{Real, Vector};
+
+/// Calls `f(j, x_ij, r_ij^2)` for every point j of `grid` (positions `x`, in grid order)
+/// strictly within `radius_sq` of `xi`, x_ij = xi - x_j (the minimum image across periodic
+/// axes); includes xi itself if it is binned.
+/// `PERIODIC` as in [`CellGrid::for_each_block_range`]; [`for_each_neighbor_any`] decides it at
+/// run time.
+#[inline(always)]
+pub fn for_each_neighbor<T: Real, const PERIODIC: bool>(
+    grid: &CellGrid<T>,
+    x: &[T::V],
+    xi: T::V,
+    radius_sq: T,
+    mut f: impl FnMut(usize, T::V, T),
+) {
+    grid.for_each_block_range::<PERIODIC>(xi, |s, e, image| {
+        for (j, &xj) in x[s..e].iter().enumerate() {
+            let xij = image - xj;
+            let r2 = xij.length_squared();
+            if r2 < radius_sq {
+                f(s + j, xij, r2);
+            }
+        }
+    });
+}
+
+/// [`for_each_neighbor`] with the periodic choice made per call (for code off the hot path).
+#[inline]
+pub fn for_each_neighbor_any<T: Real>(
+    grid: &CellGrid<T>,
+    x: &[T::V],
+    xi: T::V,
+    radius_sq: T,
+    f: impl FnMut(usize, T::V, T),
+) {
+    if grid.is_periodic() {
+        for_each_neighbor::<T, true>(grid, x, xi, radius_sq, f)
+    } else {
+        for_each_neighbor::<T, false>(grid, x, xi, radius_sq, f)
+    }
+}

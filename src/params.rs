@@ -1,0 +1,559 @@
+//! Every parameter of a world ([`Params`]) and every option enum, each with its name as the
+//! Python API spells it, its parsing and its validation, in one place.
+
+use crate::error::SphError;
+use crate::kernel::{self, for_each_kernel, Kernel};
+
+/// An option chosen by name: its argument's name, its values and their names.
+pub trait Choice: Copy + PartialEq + Sized + 'static {
+    /// The argument's name in the Python API (and in error messages).
+    const ARG: &'static str;
+    /// Every value, in the order error messages list them.
+    const ALL: &'static [Self];
+
+    /// The value's name.
+    fn name(self) -> &'static str;
+
+    /// Other names accepted for the value.
+    fn aliases(self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// The value called `name` (or one of its aliases); the error lists the names.
+    fn parse(name: &str) -> Result<Self, SphError> {
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|c| c.name() == name || c.aliases().contains(&name))
+            .ok_or_else(|| {
+                let names: Vec<String> = Self::ALL
+                    .iter()
+                    .map(|c| format!("\"{}\"", c.name()))
+                    .collect();
+                let list = match names.split_last() {
+                    Some((last, [])) => last.clone(),
+                    Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+                    None => String::new(),
+                };
+                SphError::invalid(Self::ARG, format!("must be {list}, got {name:?}"))
+            })
+    }
+}
+
+/// Defines an option enum with a name per value and implements [`Choice`] for it.
+macro_rules! choice {
+    (
+        $(#[$meta:meta])*
+        $enum:ident, $arg:literal {
+            $( $(#[$vmeta:meta])* $variant:ident = $name:literal $(| $alias:literal)* ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+        pub enum $enum {
+            $( $(#[$vmeta])* $variant ),*
+        }
+
+        impl Choice for $enum {
+            const ARG: &'static str = $arg;
+            const ALL: &'static [Self] = &[$(Self::$variant),*];
+
+            fn name(self) -> &'static str {
+                match self {
+                    $(Self::$variant => $name),*
+                }
+            }
+
+            fn aliases(self) -> &'static [&'static str] {
+                match self {
+                    $(Self::$variant => &[$($alias),*]),*
+                }
+            }
+        }
+    };
+}
+
+choice! {
+    /// The pressure solver of a world, chosen once at construction and dispatched once per
+    /// step.
+    Solver, "solver" {
+        /// The seed's weakly-compressible SPH: summation density, Tait equation of state.
+        #[default]
+        Wcsph = "wcsph",
+        /// Weakly-compressible SPH with the continuity equation and density diffusion
+        /// (delta-SPH, Molteni & Colagrossi 2009, with Fourtakas et al. 2019's hydrostatic
+        /// correction): smooth pressure fields, full density at free surfaces.
+        DeltaSph = "delta_sph",
+        /// Divergence-free SPH (Bender & Koschier 2015), implicit and incompressible: density
+        /// error below a tolerance at time steps bounded by the flow speed, not the sound
+        /// speed.
+        Dfsph = "dfsph",
+    }
+}
+
+impl Solver {
+    /// Whether density is a state variable advanced by the continuity equation (rather than
+    /// summed from positions).
+    pub fn evolves_density(self) -> bool {
+        self == Self::DeltaSph
+    }
+
+    /// Whether the solver has sound waves (a numerical sound speed bounds its time step).
+    pub fn compressible(self) -> bool {
+        self != Self::Dfsph
+    }
+}
+
+choice! {
+    /// How wall (boundary) particles get their density and pressure.
+    WallModel, "wall_model" {
+        /// The seed's: summation density over fluid and wall neighbours, Tait pressure.
+        #[default]
+        Summation = "summation",
+        /// Adami, Hu & Adams 2012 ("A generalized wall boundary condition for smoothed
+        /// particle hydrodynamics", J. Comput. Phys. 231): wall pressure extrapolated from the
+        /// fluid, density from the inverse equation of state.
+        Adami = "adami",
+    }
+}
+
+choice! {
+    /// Tangential condition at walls.
+    WallSlip, "wall_slip" {
+        /// Viscous stress with the wall's velocity (the seed: the wall particles' own
+        /// velocity; with the Adami model: 2 v_wall - v_fluid extrapolated, Adami et al. 2012
+        /// eq. 23).
+        #[default]
+        NoSlip = "no-slip",
+        /// No viscous interaction with walls.
+        FreeSlip = "free-slip",
+    }
+}
+
+choice! {
+    /// How the time step is chosen.
+    TimeStep, "time_step" {
+        /// The given dt, every step (the seed).
+        #[default]
+        Fixed = "fixed",
+        /// Each step, dt_safety times the smallest recommended stability limit of the current
+        /// state, capped by the given dt.
+        Adaptive = "adaptive",
+    }
+}
+
+choice! {
+    /// Which density divides the viscous term of a pair.
+    ViscosityForm, "viscosity_form" {
+        /// rho_ij = (rho_i + rho_j) / 2: pairwise antisymmetric, conserves momentum.
+        #[default]
+        Symmetric = "symmetric",
+        /// rho_ij = rho_j, as in the seed: not antisymmetric when densities differ.
+        Seed = "seed",
+    }
+}
+
+choice! {
+    /// The float type of the whole solver (the world's type parameter, chosen once).
+    Precision, "precision" {
+        /// 64-bit floats.
+        #[default]
+        F64 = "f64" | "float64",
+        /// 32-bit floats (positions relative to the domain's corner).
+        F32 = "f32" | "float32",
+    }
+}
+
+choice! {
+    /// What the checks before the first step after a change do with a problem.
+    PreflightMode, "preflight" {
+        /// Report the findings as warnings and step.
+        #[default]
+        Warn = "warn",
+        /// Refuse to step while there are findings.
+        Error = "error",
+        /// Do not check.
+        Off = "off",
+    }
+}
+
+/// Defines [`KernelKind`] from the kernel list of [`for_each_kernel!`].
+macro_rules! kernel_kind {
+    ([$($k:ident),*]) => {
+        /// The smoothing kernel of a world, chosen once at construction (the world's type
+        /// parameter `K`).
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+        pub enum KernelKind {
+            /// [`kernel::CubicSpline`], the seed's.
+            #[default]
+            $(
+                #[doc = concat!("[`kernel::", stringify!($k), "`]")]
+                $k
+            ),*
+        }
+
+        impl KernelKind {
+            /// Support radius in units of h.
+            pub fn support(self) -> f64 {
+                match self {
+                    $(Self::$k => kernel::$k::SUPPORT),*
+                }
+            }
+        }
+
+        impl Choice for KernelKind {
+            const ARG: &'static str = "kernel";
+            const ALL: &'static [Self] = &[$(Self::$k),*];
+
+            fn name(self) -> &'static str {
+                match self {
+                    $(Self::$k => kernel::$k::NAME),*
+                }
+            }
+        }
+    };
+}
+for_each_kernel!(kernel_kind);
+
+/// Physical and numerical parameters of a world; units are any consistent set (SI in the
+/// docs). [`Params::default`] gives the seed's values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    /// Smoothing length h (length); the kernel support radius is 2h. Seed: 0.5.
+    pub h: f64,
+    /// Initial particle spacing dx (length), which sets the particle mass m0 = rho0 dx^2.
+    /// None: dx = h (the seed).
+    pub spacing: Option<f64>,
+    /// Rest density rho0 (mass / length^2). Seed: 1000.
+    pub rest_density: f64,
+    /// Body acceleration g (length / time^2). Seed: (0, -9.8).
+    pub gravity: [f64; 2],
+    /// Kinematic viscosity nu (length^2 / time); 0 turns the viscosity phase off. Seed: 0.08.
+    pub viscosity: f64,
+    /// Tait exponent gamma. Seed: 7.
+    pub gamma: f64,
+    /// Numerical sound speed c0 (length / time). None: c0 = |g| / eta (the seed).
+    pub sound_speed: Option<f64>,
+    /// Allowed relative density variation eta, used only for the default c0. Seed: 0.01.
+    pub eta: f64,
+    /// Time step dt (time). Seed: 5e-4.
+    pub dt: f64,
+    /// Box that fluid particles must stay in: (lower corner, upper corner). None: unbounded.
+    pub domain: Option<([f64; 2], [f64; 2])>,
+    /// Clamp negative pressures to zero (no tension at free surfaces and walls). Default on:
+    /// without it the seed's dam break blows up within 0.2 s (free-surface and wall
+    /// particles, whose summation density is below rho0, pull fluid through the walls).
+    pub clamp_pressure: bool,
+    /// Density used in the viscous term of a pair.
+    pub viscosity_form: ViscosityForm,
+    /// Record each particle's neighbours in the density pass and reuse them in the force pass:
+    /// about 12 % faster per step, about 4 bytes more per particle and expected neighbour
+    /// (docs/performance.md). Results are bitwise the same either way.
+    pub neighbor_lists: bool,
+    /// Periodic axes (x, y): the domain's extent along a periodic axis is the period (at least
+    /// three support radii); particles leaving one side re-enter at the other and interact
+    /// across the seam. Needs `domain`.
+    pub periodic: [bool; 2],
+    /// An extra body acceleration (length / time^2), e.g. the driving force of a channel flow.
+    pub body_force: [f64; 2],
+    /// Time (time unit) over which gravity and the body force ramp up linearly from 0; 0: no
+    /// ramp.
+    pub ramp_time: f64,
+    /// How wall particles get their pressure.
+    pub wall_model: WallModel,
+    /// Whether walls exert viscous (no-slip) stress on the fluid.
+    pub wall_slip: WallSlip,
+    /// Background pressure p_b added to the equation of state (pressure unit); 0: none.
+    pub background_pressure: f64,
+    /// Particle shifting coefficient A (Lind et al. 2012): each step particles move by
+    /// -A h |v| dt grad C, which keeps their distribution even in strained flows (vortices,
+    /// stagnation points). 0: off (the seed). For flows without a free surface.
+    pub particle_shifting: f64,
+    /// The smoothing kernel; must match the world's kernel type `K`.
+    pub kernel: KernelKind,
+    /// The pressure solver.
+    pub solver: Solver,
+    /// Fixed dt, or adaptive from the stability conditions (then `dt` is the largest step).
+    pub time_step: TimeStep,
+    /// Safety factor of the adaptive time step: dt = dt_safety times the smallest
+    /// recommended limit (0.4 h / (c0 + |v|), 0.125 h^2 / nu, 0.25 sqrt(h / |a|)). Default 1.
+    pub dt_safety: f64,
+    /// Density-diffusion coefficient delta of delta-SPH. Default 0.2, twice Molteni &
+    /// Colagrossi's 0.1, measured: at 0.1 the seed's dam break (h = dx, Courant number 0.5)
+    /// ends with 75 times the kinetic energy of WCSPH's and the lid-driven cavity (Re 100)
+    /// diverges; at 0.2 both run, and the hydrostatic error halves (0.88 % -> 0.44 %).
+    pub density_diffusion: f64,
+    /// DFSPH: the relative density error tolerated: the density solve corrects each
+    /// particle's predicted compression beyond it until their mean is below it (and the
+    /// divergence solve the mean density change per step). Default 1e-3 (0.1 %).
+    pub density_tolerance: f64,
+    /// DFSPH: iterations per solve at most (a solve that does not converge stops there and
+    /// the step goes on; `World::solver_stats` reports it).
+    pub max_iterations: u32,
+    /// What the checks before the first step after a change do with a problem.
+    pub preflight: PreflightMode,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            h: 0.5,
+            spacing: None,
+            rest_density: 1000.0,
+            gravity: [0.0, -9.8],
+            viscosity: 0.08,
+            gamma: 7.0,
+            sound_speed: None,
+            eta: 0.01,
+            dt: 5e-4,
+            domain: None,
+            clamp_pressure: true,
+            viscosity_form: ViscosityForm::Symmetric,
+            neighbor_lists: false,
+            periodic: [false, false],
+            body_force: [0.0, 0.0],
+            ramp_time: 0.0,
+            wall_model: WallModel::Summation,
+            wall_slip: WallSlip::NoSlip,
+            background_pressure: 0.0,
+            particle_shifting: 0.0,
+            kernel: KernelKind::CubicSpline,
+            solver: Solver::Wcsph,
+            time_step: TimeStep::Fixed,
+            dt_safety: 1.0,
+            density_diffusion: 0.2,
+            density_tolerance: 1e-3,
+            max_iterations: 100,
+            preflight: PreflightMode::Warn,
+        }
+    }
+}
+
+pub(crate) fn positive(name: &'static str, x: f64) -> Result<f64, SphError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(SphError::invalid(
+            name,
+            format!("must be positive and finite, got {x}"),
+        ))
+    }
+}
+
+impl Params {
+    /// The spacing dx in use.
+    pub fn resolved_spacing(&self) -> f64 {
+        self.spacing.unwrap_or(self.h)
+    }
+
+    /// The sound speed c0 in use (|g| / eta unless given).
+    pub fn resolved_sound_speed(&self) -> f64 {
+        self.sound_speed
+            .unwrap_or_else(|| self.gravity[0].hypot(self.gravity[1]) / self.eta)
+    }
+
+    /// Checks every parameter; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), SphError> {
+        positive("h", self.h)?;
+        if let Some(dx) = self.spacing {
+            positive("spacing", dx)?;
+        }
+        positive("rest_density", self.rest_density)?;
+        if !(self.gravity[0].is_finite() && self.gravity[1].is_finite()) {
+            return Err(SphError::invalid(
+                "gravity",
+                format!("must be finite, got {:?}", self.gravity),
+            ));
+        }
+        if !(self.viscosity.is_finite() && self.viscosity >= 0.0) {
+            return Err(SphError::invalid(
+                "viscosity",
+                format!("must be non-negative and finite, got {}", self.viscosity),
+            ));
+        }
+        positive("gamma", self.gamma)?;
+        positive("eta", self.eta)?;
+        match self.sound_speed {
+            Some(c) => {
+                positive("sound_speed", c)?;
+            }
+            None => {
+                if self.gravity == [0.0, 0.0] {
+                    return Err(SphError::invalid(
+                        "sound_speed",
+                        "must be given when gravity is zero (the default |g| / eta would be 0)",
+                    ));
+                }
+            }
+        }
+        positive("dt", self.dt)?;
+        if let Some((lo, hi)) = self.domain {
+            let ok = lo.iter().chain(&hi).all(|v| v.is_finite()) && lo[0] < hi[0] && lo[1] < hi[1];
+            if !ok {
+                return Err(SphError::invalid(
+                    "domain",
+                    format!("must be finite (xmin, ymin, xmax, ymax) with xmin < xmax and ymin < ymax, got {lo:?}, {hi:?}"),
+                ));
+            }
+        }
+        for axis in 0..2 {
+            if !self.periodic[axis] {
+                continue;
+            }
+            let Some((lo, hi)) = self.domain else {
+                return Err(SphError::invalid(
+                    "periodic",
+                    "needs a domain, whose extent is the period",
+                ));
+            };
+            let support = self.kernel.support() * self.h;
+            if hi[axis] - lo[axis] < 3.0 * support {
+                return Err(SphError::invalid(
+                    "periodic",
+                    format!(
+                        "the period along {} ({}) must be at least three support radii ({})",
+                        ["x", "y"][axis],
+                        hi[axis] - lo[axis],
+                        3.0 * support
+                    ),
+                ));
+            }
+        }
+        if !(self.body_force[0].is_finite() && self.body_force[1].is_finite()) {
+            return Err(SphError::invalid(
+                "body_force",
+                format!("must be finite, got {:?}", self.body_force),
+            ));
+        }
+        if !self.background_pressure.is_finite() {
+            return Err(SphError::invalid(
+                "background_pressure",
+                format!("must be finite, got {}", self.background_pressure),
+            ));
+        }
+        if !(self.particle_shifting.is_finite() && self.particle_shifting >= 0.0) {
+            return Err(SphError::invalid(
+                "particle_shifting",
+                format!(
+                    "must be non-negative and finite, got {}",
+                    self.particle_shifting
+                ),
+            ));
+        }
+        if !(self.dt_safety.is_finite() && self.dt_safety > 0.0 && self.dt_safety <= 10.0) {
+            return Err(SphError::invalid(
+                "dt_safety",
+                format!("must be in (0, 10], got {}", self.dt_safety),
+            ));
+        }
+        if !(self.density_diffusion.is_finite() && (0.0..=1.0).contains(&self.density_diffusion)) {
+            return Err(SphError::invalid(
+                "density_diffusion",
+                format!("must be in [0, 1], got {}", self.density_diffusion),
+            ));
+        }
+        if !(self.density_tolerance.is_finite()
+            && self.density_tolerance > 0.0
+            && self.density_tolerance <= 0.1)
+        {
+            return Err(SphError::invalid(
+                "density_tolerance",
+                format!("must be in (0, 0.1], got {}", self.density_tolerance),
+            ));
+        }
+        if !(1..=100_000).contains(&self.max_iterations) {
+            return Err(SphError::invalid(
+                "max_iterations",
+                format!("must be in 1 ..= 100000, got {}", self.max_iterations),
+            ));
+        }
+        if !(self.ramp_time.is_finite() && self.ramp_time >= 0.0) {
+            return Err(SphError::invalid(
+                "ramp_time",
+                format!("must be non-negative and finite, got {}", self.ramp_time),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The periodic axes as (lower edge, period), from the domain.
+    pub fn periods(&self) -> [Option<(f64, f64)>; 2] {
+        let mut out = [None, None];
+        if let Some((lo, hi)) = self.domain {
+            for (axis, o) in out.iter_mut().enumerate() {
+                if self.periodic[axis] {
+                    *o = Some((lo[axis], hi[axis] - lo[axis]));
+                }
+            }
+        }
+        out
+    }
+
+    /// The body acceleration at time t: (gravity + body force), ramped over `ramp_time`.
+    pub fn body_acceleration(&self, t: f64) -> [f64; 2] {
+        let ramp = if self.ramp_time > 0.0 {
+            (t / self.ramp_time).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        [
+            ramp * (self.gravity[0] + self.body_force[0]),
+            ramp * (self.gravity[1] + self.body_force[1]),
+        ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn round_trip<C: Choice + std::fmt::Debug>() {
+        for &c in C::ALL {
+            assert_eq!(C::parse(c.name()), Ok(c));
+            for a in c.aliases() {
+                assert_eq!(C::parse(a), Ok(c));
+            }
+        }
+        match C::parse("nonsense") {
+            Err(SphError::InvalidArgument { name, message }) => {
+                assert_eq!(name, C::ARG);
+                for &c in C::ALL {
+                    assert!(message.contains(&format!("\"{}\"", c.name())), "{message}");
+                }
+                assert!(message.ends_with("got \"nonsense\""), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn every_choice_parses_its_names_and_lists_them_when_wrong() {
+        round_trip::<Solver>();
+        round_trip::<WallModel>();
+        round_trip::<WallSlip>();
+        round_trip::<TimeStep>();
+        round_trip::<ViscosityForm>();
+        round_trip::<Precision>();
+        round_trip::<PreflightMode>();
+        round_trip::<KernelKind>();
+        assert_eq!(
+            WallModel::parse("x").unwrap_err().to_string(),
+            "wall_model: must be \"summation\" or \"adami\", got \"x\""
+        );
+        assert_eq!(
+            Solver::parse("x").unwrap_err().to_string(),
+            "solver: must be \"wcsph\", \"delta_sph\" or \"dfsph\", got \"x\""
+        );
+    }
+
+    #[test]
+    fn kernel_kinds_name_their_kernels() {
+        assert_eq!(
+            KernelKind::parse("quintic_spline"),
+            Ok(KernelKind::QuinticSpline)
+        );
+        assert_eq!(KernelKind::QuinticSpline.support(), 3.0);
+        assert_eq!(KernelKind::default().name(), kernel::CubicSpline::NAME);
+        assert!(KernelKind::parse("gaussian").is_err());
+    }
+}

@@ -1,0 +1,411 @@
+//! The particles: fluid and wall arrays (structure of arrays, each stored in the order of its
+//! cell grid) and the read-only views the phases take. Insertion order is kept by an id
+//! permutation: slot s holds the particle with insertion index `id[s]`.
+
+use crate::aabb::{unbounded_along, wrap, Aabb};
+use crate::neighbors::CellGrid;
+use crate::real::{Real, Vector};
+use std::ops::Range;
+
+/// Parallel loops over particles hand out at least this many per task (the phases' chunk
+/// size; the cheap per-particle loops use multiples of it).
+pub const MIN_LEN: usize = 256;
+
+/// Most particles (fluid or wall) a world holds.
+pub const MAX_PARTICLES: usize = 1 << 28;
+
+/// Cells the walls' grid may always use densely (5 bytes each: offset and block flag);
+/// beyond, up to 16 per particle (fluid and walls), and sparse past that.
+const DENSE_WALL_CELLS: usize = 1 << 22;
+
+/// `out[id[s]] = f(a[s])`: values stored in grid order (slot s holds the point with insertion
+/// index `id[s]`, a permutation) back in insertion order.
+pub fn to_insertion_order<X: Copy, Y: Copy + Default>(
+    id: &[u32],
+    a: &[X],
+    f: impl Fn(X) -> Y,
+) -> Vec<Y> {
+    let mut out = vec![Y::default(); a.len()];
+    for (&i, &v) in id.iter().zip(a) {
+        out[i as usize] = f(v);
+    }
+    out
+}
+
+/// Fluid particles, structure of arrays, in grid order (slot s).
+#[derive(Clone, Debug, Default)]
+pub struct Fluid<T: Real> {
+    /// Positions.
+    pub x: Vec<T::V>,
+    /// Velocities.
+    pub v: Vec<T::V>,
+    /// Densities.
+    pub rho: Vec<T>,
+    /// p / rho^2, what the pressure force sums (pressures are reported as pr rho^2).
+    pub pr: Vec<T>,
+    /// Insertion index of the particle at each slot.
+    pub id: Vec<u32>,
+}
+
+impl<T: Real> Fluid<T> {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True without particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// The read-only view the phases use, with the grid the fluid is sorted by.
+    pub fn view<'a>(&'a self, grid: &'a CellGrid<T>) -> FluidView<'a, T> {
+        FluidView {
+            x: &self.x,
+            v: &self.v,
+            rho: &self.rho,
+            pr: &self.pr,
+            grid,
+        }
+    }
+
+    /// Pressures p = pr rho^2, in insertion order.
+    pub fn pressures(&self) -> Vec<f64> {
+        let p: Vec<T> = self
+            .pr
+            .iter()
+            .zip(&self.rho)
+            .map(|(&pr, &r)| pr * r * r)
+            .collect();
+        to_insertion_order(&self.id, &p, |r| r.to_f64())
+    }
+}
+
+/// Fluid state as the force phase reads it (all in fluid grid order).
+#[derive(Clone, Copy)]
+pub struct FluidView<'a, T: Real> {
+    /// Positions.
+    pub x: &'a [T::V],
+    /// Velocities.
+    pub v: &'a [T::V],
+    /// Densities.
+    pub rho: &'a [T],
+    /// Pressure over density squared, p / rho^2.
+    pub pr: &'a [T],
+    /// The grid the fluid is sorted by.
+    pub grid: &'a CellGrid<T>,
+}
+
+/// Fixed boundary particles as the fluid phases read them (in boundary grid order).
+#[derive(Clone, Copy)]
+pub struct WallView<'a, T: Real> {
+    /// Positions.
+    pub x: &'a [T::V],
+    /// Densities.
+    pub rho: &'a [T],
+    /// Pressure over density squared, p / rho^2.
+    pub pr: &'a [T],
+    /// The velocity the viscous term sees.
+    pub v: &'a [T::V],
+    /// The velocity the wall particle moves with (zero for walls in place, whatever velocity
+    /// they show the viscous term), which the continuity equation sees.
+    pub vel: &'a [T::V],
+    /// False for free-slip walls: no viscous interaction.
+    pub viscous: bool,
+    /// The boundary's own grid.
+    pub grid: &'a CellGrid<T>,
+    /// The boundary's bounding box grown by the support radius: a fluid particle outside it
+    /// has no boundary neighbour.
+    pub reach: Aabb<T>,
+}
+
+impl<T: Real> WallView<'_, T> {
+    /// False when no boundary particle can be within the support radius of `xi` (a fluid
+    /// particle away from the walls pays two comparisons and one load).
+    #[inline(always)]
+    pub fn near(&self, xi: T::V) -> bool {
+        self.reach.contains(xi) && self.grid.block_has_points(xi)
+    }
+}
+
+/// Wall particles of a world, stored in the order of their grid.
+#[derive(Clone, Debug)]
+pub struct Walls<T: Real> {
+    /// Positions.
+    pub x: Vec<T::V>,
+    id: Vec<u32>,
+    /// Prescribed velocity.
+    pub velocity: Vec<T::V>,
+    /// Whether the particle moves with its velocity (else it stays in place).
+    moving: Vec<bool>,
+    n_moving: usize,
+    /// The velocity the viscous term sees (the prescribed one, or the Adami no-slip one).
+    pub v_visc: Vec<T::V>,
+    /// The velocity the particle moves with: the prescribed one if it moves, else zero (a lid
+    /// in place slides tangentially but compresses nothing). The continuity equation sees it.
+    v_motion: Vec<T::V>,
+    pub(crate) grid: CellGrid<T>,
+    /// Density without fluid around (the wall model's; summation: the wall-wall sum).
+    pub rho_static: Vec<T>,
+    /// p / rho^2 without fluid around.
+    pub pr_static: Vec<T>,
+    /// Densities.
+    pub rho: Vec<T>,
+    /// p / rho^2.
+    pub pr: Vec<T>,
+    reach: Aabb<T>,
+    periods: [Option<(f64, f64)>; 2],
+    /// False for free-slip walls: no viscous interaction with the fluid.
+    viscous: bool,
+    /// Slots whose state currently depends on the fluid.
+    touched: Range<usize>,
+    /// Slots updated by the last density or extrapolation pass.
+    updated: Range<usize>,
+}
+
+impl<T: Real> Walls<T> {
+    /// No wall particles, for neighbour queries of radius `support`; `viscous` false for
+    /// free-slip walls.
+    pub fn new(support: T, periods: [Option<(f64, f64)>; 2], viscous: bool) -> Self {
+        // walls enclose empty space, so their grid is sparse by nature; it is queried by every
+        // fluid particle each step, where dense cells are much faster
+        let mut grid = CellGrid::with_dense_floor(support, DENSE_WALL_CELLS);
+        for (axis, p) in periods.iter().enumerate() {
+            if let Some((lo, period)) = p {
+                grid.set_periodic(axis, *lo, *period);
+            }
+        }
+        Self {
+            x: Vec::new(),
+            id: Vec::new(),
+            velocity: Vec::new(),
+            moving: Vec::new(),
+            n_moving: 0,
+            v_visc: Vec::new(),
+            v_motion: Vec::new(),
+            grid,
+            rho_static: Vec::new(),
+            pr_static: Vec::new(),
+            rho: Vec::new(),
+            pr: Vec::new(),
+            reach: Aabb::new(T::V::ZERO, T::V::ZERO),
+            periods,
+            viscous,
+            touched: 0..0,
+            updated: 0..0,
+        }
+    }
+
+    /// Number of wall particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Insertion index of the wall particle at grid slot `slot`.
+    pub fn insertion_index(&self, slot: usize) -> usize {
+        self.id[slot] as usize
+    }
+
+    /// Number of wall particles that move.
+    pub fn n_moving(&self) -> usize {
+        self.n_moving
+    }
+
+    /// Appends particles at `points` with velocity `velocity` (moving with it when `moving`),
+    /// all already validated; insertion indices continue from the current count. The caller
+    /// then re-sorts ([`Walls::sort`]) and sets the wall model's rest state.
+    pub fn append(&mut self, points: &[T::V], velocity: &[T::V], moving: &[bool]) {
+        debug_assert!(velocity.len() == points.len() && moving.len() == points.len());
+        let n0 = self.x.len() as u32;
+        self.x.extend_from_slice(points);
+        self.id.extend(n0..n0 + points.len() as u32);
+        self.velocity.extend_from_slice(velocity);
+        self.moving.extend_from_slice(moving);
+        self.n_moving += moving.iter().filter(|&&m| m).count();
+    }
+
+    /// Whether each particle moves, in insertion order.
+    pub fn moving(&self) -> Vec<bool> {
+        to_insertion_order(&self.id, &self.moving, |m| m)
+    }
+
+    /// Sorts the particles into their grid (dense enough for `n_fluid` fluid particles'
+    /// queries), sizes the static arrays and sets the reach box; the wall model fills
+    /// `rho_static` and `pr_static` next, then [`Walls::reset_to_static`].
+    pub fn sort(&mut self, support: T, n_fluid: usize) {
+        self.grid
+            .set_dense_floor(Self::dense_floor(self.x.len(), n_fluid));
+        self.grid.build(&self.x, &self.id);
+        self.grid.mark_blocks();
+        let mut tmp = Vec::with_capacity(self.x.len());
+        self.grid.permute(&self.x, &mut tmp);
+        std::mem::swap(&mut self.x, &mut tmp);
+        let mut tmp = Vec::with_capacity(self.x.len());
+        self.grid.permute(&self.velocity, &mut tmp);
+        std::mem::swap(&mut self.velocity, &mut tmp);
+        let mut tmp = Vec::with_capacity(self.x.len());
+        self.grid.permute(&self.moving, &mut tmp);
+        std::mem::swap(&mut self.moving, &mut tmp);
+        self.grid.permute_ids(&mut self.id);
+        let n = self.x.len();
+        self.rho_static.resize(n, T::ZERO);
+        self.pr_static.resize(n, T::ZERO);
+        let (lo, hi) = self.grid.bounds();
+        self.reach = unbounded_along(Aabb::new(lo, hi).grown(support), &self.periods);
+    }
+
+    /// Every particle at its static state: no fluid around, the prescribed velocity.
+    pub fn reset_to_static(&mut self) {
+        self.rho.clone_from(&self.rho_static);
+        self.pr.clone_from(&self.pr_static);
+        self.v_visc.clone_from(&self.velocity);
+        self.update_motion();
+        self.touched = 0..0;
+        self.updated = 0..0;
+    }
+
+    fn dense_floor(n_walls: usize, n_fluid: usize) -> usize {
+        DENSE_WALL_CELLS.max(16 * (n_walls + n_fluid))
+    }
+
+    /// Every fluid particle queries the walls' grid each step, and sparse queries cost binary
+    /// searches: once the fluid is large enough to afford dense cells for the walls' box, the
+    /// grid is rebuilt dense. (The sorted order is the same in both layouts.)
+    pub fn fit_grid(&mut self, n_fluid: usize) {
+        let floor = Self::dense_floor(self.x.len(), n_fluid);
+        if self.grid.is_sparse() && self.grid.box_cells() <= floor as f64 {
+            self.grid.set_dense_floor(floor);
+            self.grid.build(&self.x, &self.id);
+            self.grid.mark_blocks();
+        }
+    }
+
+    /// Sets the prescribed velocity of the particles with insertion index in `ids` (all when
+    /// None); a path of any shape is then followed piecewise by changing it between steps.
+    pub fn set_velocity(&mut self, ids: Option<&[usize]>, velocity: T::V) {
+        let mut pick = vec![ids.is_none(); self.x.len()];
+        if let Some(ids) = ids {
+            for &i in ids {
+                pick[i] = true;
+            }
+        }
+        for (slot, &id) in self.id.iter().enumerate() {
+            if pick[id as usize] {
+                self.velocity[slot] = velocity;
+                self.v_visc[slot] = velocity;
+            }
+        }
+        self.update_motion();
+    }
+
+    /// v_motion from the prescribed velocities and the moving flags.
+    fn update_motion(&mut self) {
+        self.v_motion.clear();
+        self.v_motion
+            .extend(
+                self.velocity
+                    .iter()
+                    .zip(&self.moving)
+                    .map(|(&v, &m)| if m { v } else { T::V::ZERO }),
+            );
+    }
+
+    /// Moves the moving particles by dt times their velocity (wrapped along periodic axes);
+    /// false (and nothing done) without moving particles. The caller re-sorts after a move.
+    pub fn advance(&mut self, dt: T) -> bool {
+        if self.n_moving == 0 {
+            return false;
+        }
+        let periods = self.periods;
+        for ((x, &v), &m) in self.x.iter_mut().zip(&self.velocity).zip(&self.moving) {
+            if m {
+                *x = wrap::<T>(*x + v * dt, &periods);
+            }
+        }
+        true
+    }
+
+    /// The read-only view the fluid phases use (None without wall particles).
+    pub fn view(&self) -> Option<WallView<'_, T>> {
+        (!self.x.is_empty()).then_some(WallView {
+            x: &self.x,
+            rho: &self.rho,
+            pr: &self.pr,
+            v: &self.v_visc,
+            vel: &self.v_motion,
+            viscous: self.viscous,
+            grid: &self.grid,
+            reach: self.reach,
+        })
+    }
+
+    /// The span of slots to update for fluid within `fluid_reach`, merged with the slots updated
+    /// last time (which must be reset if the fluid left them).
+    pub fn span(&mut self, fluid_reach: Option<Aabb<T>>) -> Range<usize> {
+        let span = match fluid_reach {
+            Some(r) => self.grid.rows_span(r.lo, r.hi),
+            None => 0..0,
+        };
+        let updated = union(&self.touched, &span);
+        self.touched = span;
+        self.updated = updated.clone();
+        updated
+    }
+
+    /// The slots the last [`Walls::span`] returned.
+    pub fn updated(&self) -> Range<usize> {
+        self.updated.clone()
+    }
+
+    /// Number of particles the last density or extrapolation pass updated.
+    pub fn updated_count(&self) -> usize {
+        self.updated.len()
+    }
+
+    /// The walls' own grid.
+    pub fn grid(&self) -> &CellGrid<T> {
+        &self.grid
+    }
+
+    /// Positions in insertion order (local coordinates).
+    pub fn positions(&self) -> Vec<[f64; 2]> {
+        to_insertion_order(&self.id, &self.x, |v| [v.x().to_f64(), v.y().to_f64()])
+    }
+
+    /// Prescribed velocities in insertion order.
+    pub fn velocities(&self) -> Vec<[f64; 2]> {
+        to_insertion_order(&self.id, &self.velocity, |v| {
+            [v.x().to_f64(), v.y().to_f64()]
+        })
+    }
+
+    /// Densities in insertion order.
+    pub fn densities(&self) -> Vec<f64> {
+        to_insertion_order(&self.id, &self.rho, |r| r.to_f64())
+    }
+
+    /// Pressures in insertion order (p = pr rho^2).
+    pub fn pressures(&self) -> Vec<f64> {
+        let p: Vec<T> = self
+            .pr
+            .iter()
+            .zip(&self.rho)
+            .map(|(&pr, &r)| pr * r * r)
+            .collect();
+        to_insertion_order(&self.id, &p, |r| r.to_f64())
+    }
+}
+
+/// The smallest range covering both (empty ranges ignored).
+fn union(a: &Range<usize>, b: &Range<usize>) -> Range<usize> {
+    match (a.is_empty(), b.is_empty()) {
+        (true, _) => b.clone(),
+        (_, true) => a.clone(),
+        _ => a.start.min(b.start)..a.end.max(b.end),
+    }
+}

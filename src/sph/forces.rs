@@ -1,0 +1,316 @@
+//! The force pass: body force, pressure force (Monaghan 1992, "Smoothed particle
+//! hydrodynamics", Annu. Rev. Astron. Astrophys. 30) and laminar viscosity (Morris, Fox & Zhu
+//! 1997, "Modeling low Reynolds number incompressible flows using SPH", J. Comput. Phys. 136)
+//! in one neighbour pass, which with delta-SPH also sums the continuity equation's density rate.
+//!
+//! Measured (docs/performance.md): one fused pass loads a pair's distance, kernel derivative
+//! and densities once, not three times; and the pressure term reads p / rho^2, stored by the
+//! equation of state, so a pair costs one division instead of three.
+
+use super::continuity::Diffusion;
+use crate::kernel::{Kernel, SmoothingKernel};
+use crate::neighbors::NeighborLists;
+use crate::params::ViscosityForm;
+use crate::particles::{FluidView, WallView, MIN_LEN};
+use crate::real::{Real, Vector};
+use rayon::prelude::*;
+
+/// What the force pass computes besides the body force and viscosity.
+#[derive(Clone, Copy, Debug)]
+pub enum ForceMode<T: Real> {
+    /// The pressure force (WCSPH with summation density).
+    Pressure,
+    /// The pressure force, and the density rate of the continuity equation with density
+    /// diffusion (delta-SPH).
+    Continuity(Diffusion<T>),
+    /// No pressure force: an incompressible solver adds it afterwards (DFSPH).
+    NoPressure,
+}
+
+/// Body force, pressure force and viscosity, in one neighbour pass:
+///
+///   a_i = g - m0 sum_j (p_i / rho_i^2 + p_j / rho_j^2) grad W_ij
+///           + 2 nu m0 sum_j (v_ij / rho_ij) (x_ij . grad W_ij) / (r_ij^2 + 0.01 h^2),
+///
+/// the sums over fluid and boundary neighbours j != i. The pressure term is pairwise
+/// antisymmetric (Monaghan 1992), and so is the viscous term with rho_ij = (rho_i + rho_j) / 2,
+/// so momentum is conserved. With [`ForceMode::Continuity`] the same pass also writes the
+/// density rate to `drho`,
+///
+///   drho_i/dt = m0 sum_j v_ij . grad W_ij + D_i
+///
+/// (walls with their prescribed velocity; D_i from [`Diffusion`]); `drho` is not touched
+/// otherwise. The viscous sum is compiled out when nu = 0, and the viscosity form and the mode
+/// are chosen here, once, not per pair.
+#[allow(clippy::too_many_arguments)]
+pub fn forces<T: Real, K: Kernel>(
+    kernel: &SmoothingKernel<T, K>,
+    mass: T,
+    gravity: T::V,
+    nu: T,
+    form: ViscosityForm,
+    mode: ForceMode<T>,
+    fluid: FluidView<'_, T>,
+    boundary: Option<WallView<'_, T>>,
+    lists: Option<&NeighborLists>,
+    acc: &mut [T::V],
+    drho: &mut [T],
+) {
+    let diffusion = match mode {
+        ForceMode::Continuity(d) => d,
+        _ => Diffusion {
+            scale: T::ZERO,
+            hydrostatic: T::V::ZERO,
+        },
+    };
+    let c = Constants {
+        r2max: kernel.support_sq(),
+        eps: T::from_f64(0.01) * kernel.h() * kernel.h(),
+        mass,
+        gravity,
+        visc_scale: T::from_f64(2.0) * nu * mass,
+        diffusion,
+    };
+    // every choice made here, once, and compiled: no per-pair branches on it
+    let args = (fluid, boundary, lists);
+    macro_rules! go {
+        ($v:literal, $s:literal, $p:literal, $pr:literal, $ct:literal) => {
+            forces_impl::<T, K, $v, $s, $p, $pr, $ct>(kernel, c, args, acc, drho)
+        };
+    }
+    macro_rules! by_mode {
+        ($v:literal, $s:literal, $p:literal) => {
+            match mode {
+                ForceMode::Pressure => go!($v, $s, $p, true, false),
+                ForceMode::Continuity(_) => go!($v, $s, $p, true, true),
+                ForceMode::NoPressure => go!($v, $s, $p, false, false),
+            }
+        };
+    }
+    macro_rules! by_periodic {
+        ($v:literal, $s:literal) => {
+            if fluid.grid.is_periodic() {
+                by_mode!($v, $s, true)
+            } else {
+                by_mode!($v, $s, false)
+            }
+        };
+    }
+    match (nu == T::ZERO, form) {
+        (true, _) => by_periodic!(false, true),
+        (false, ViscosityForm::Symmetric) => by_periodic!(true, true),
+        (false, ViscosityForm::Seed) => by_periodic!(true, false),
+    }
+}
+
+/// Per-step constants of [`forces`].
+#[derive(Clone, Copy)]
+struct Constants<T: Real> {
+    r2max: T,
+    eps: T,
+    mass: T,
+    gravity: T::V,
+    visc_scale: T,
+    diffusion: Diffusion<T>,
+}
+
+/// A neighbour as the force pass sees it.
+#[derive(Clone, Copy)]
+struct Neighbor<T: Real> {
+    pr: T,
+    rho: T,
+    /// The velocity the viscous term sees.
+    v: T::V,
+    /// The velocity the continuity equation sees (a wall's prescribed velocity).
+    v_real: T::V,
+}
+
+/// Sums of the force pass for one particle.
+#[derive(Clone, Copy)]
+struct Sums<T: Real> {
+    /// sum (pr_i + pr_j) dW/dr x_ij / r.
+    fp: T::V,
+    /// sum v_ij r dW/dr / (rho_ij (r^2 + eps)).
+    fv: T::V,
+    /// sum dW/dr v_ij . x_ij / r (continuity, times m0 later).
+    div: T,
+    /// sum psi_ij r dW/dr / (rho_j (r^2 + eps)) (diffusion, times 2 delta h c0 m0 later).
+    diff: T,
+}
+
+type ForceViews<'a, T> = (
+    FluidView<'a, T>,
+    Option<WallView<'a, T>>,
+    Option<&'a NeighborLists>,
+);
+
+#[allow(clippy::too_many_arguments)]
+fn forces_impl<
+    T: Real,
+    K: Kernel,
+    const VISCOUS: bool,
+    const SYMMETRIC: bool,
+    const P: bool,
+    const PRESSURE: bool,
+    const CONT: bool,
+>(
+    kernel: &SmoothingKernel<T, K>,
+    c: Constants<T>,
+    (fluid, boundary, lists): ForceViews<'_, T>,
+    acc: &mut [T::V],
+    drho: &mut [T],
+) {
+    // pair (i, j): one square root, one kernel derivative, one division per term kind.
+    // Coincident particles (r = 0) exert no force on each other.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn pair<
+        T: Real,
+        K: Kernel,
+        const VISCOUS: bool,
+        const SYMMETRIC: bool,
+        const PRESSURE: bool,
+        const CONT: bool,
+        const DIFFUSE: bool,
+    >(
+        kernel: &SmoothingKernel<T, K>,
+        c: &Constants<T>,
+        xij: T::V,
+        r2: T,
+        pr_i: T,
+        rho_i: T,
+        vi: T::V,
+        j: Neighbor<T>,
+        s: &mut Sums<T>,
+    ) {
+        if r2 <= T::ZERO {
+            return;
+        }
+        let r = r2.sqrt();
+        let dw = kernel.dw_dr(r);
+        let dw_r = if VISCOUS {
+            let rho_ij = if SYMMETRIC {
+                T::from_f64(0.5) * (rho_i + j.rho)
+            } else {
+                j.rho
+            };
+            let d = rho_ij * (r2 + c.eps);
+            let inv = T::ONE / (r * d); // one division for both terms
+            s.fv += (vi - j.v) * (r2 * dw * inv);
+            dw * d * inv
+        } else {
+            dw / r
+        };
+        if PRESSURE {
+            s.fp += xij * ((pr_i + j.pr) * dw_r);
+        }
+        if CONT {
+            s.div += dw_r * (vi - j.v_real).dot(xij);
+            if DIFFUSE {
+                let psi = rho_i - j.rho - c.diffusion.hydrostatic.dot(xij);
+                s.diff += psi * r2 * dw_r / (j.rho * (r2 + c.eps));
+            }
+        }
+    }
+    let body = |i: usize| -> (T::V, T) {
+        let (xi, vi, rho_i, pr_i) = (fluid.x[i], fluid.v[i], fluid.rho[i], fluid.pr[i]);
+        let mut s = Sums {
+            fp: T::V::ZERO,
+            fv: T::V::ZERO,
+            div: T::ZERO,
+            diff: T::ZERO,
+        };
+        let fluid_pair = |xij: T::V, r2: T, j: usize, s: &mut Sums<T>| {
+            let n = Neighbor {
+                pr: fluid.pr[j],
+                rho: fluid.rho[j],
+                v: fluid.v[j],
+                v_real: fluid.v[j],
+            };
+            pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
+                kernel, &c, xij, r2, pr_i, rho_i, vi, n, s,
+            );
+        };
+        match lists.and_then(|l| l.of(i)) {
+            // the recorded neighbours, in the order cell iteration would visit them
+            Some(list) => {
+                for &j in list {
+                    let j = j as usize;
+                    let xij = fluid.grid.min_image(xi - fluid.x[j]);
+                    fluid_pair(xij, xij.length_squared(), j, &mut s);
+                }
+            }
+            // a row of candidates as zipped slices: one bounds check per row, none per pair
+            None => fluid.grid.for_each_block_range::<P>(xi, |st, e, image| {
+                let row = fluid.x[st..e]
+                    .iter()
+                    .zip(&fluid.pr[st..e])
+                    .zip(&fluid.rho[st..e])
+                    .zip(&fluid.v[st..e]);
+                for (((&xj, &pr), &rho), &v) in row {
+                    let xij = image - xj;
+                    let r2 = xij.length_squared();
+                    if r2 < c.r2max {
+                        let n = Neighbor {
+                            pr,
+                            rho,
+                            v,
+                            v_real: v,
+                        };
+                        pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
+                            kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                        );
+                    }
+                }
+            }),
+        }
+        if let Some(b) = boundary.filter(|b| b.near(xi)) {
+            let fv_fluid = s.fv;
+            s.fv = T::V::ZERO;
+            b.grid.for_each_block_range::<P>(xi, |st, e, image| {
+                for (j, &xj) in b.x[st..e].iter().enumerate() {
+                    let xij = image - xj;
+                    let r2 = xij.length_squared();
+                    if r2 < c.r2max {
+                        let k = st + j;
+                        let n = Neighbor {
+                            pr: b.pr[k],
+                            rho: b.rho[k],
+                            v: b.v[k],
+                            v_real: b.vel[k],
+                        };
+                        pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
+                            kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                        );
+                    }
+                }
+            });
+            s.fv = if b.viscous { fv_fluid + s.fv } else { fv_fluid };
+        }
+        let mut a = c.gravity;
+        if PRESSURE {
+            a += s.fp * (-c.mass);
+        }
+        if VISCOUS {
+            a += s.fv * c.visc_scale;
+        }
+        let d = if CONT {
+            c.mass * s.div + c.diffusion.scale * s.diff
+        } else {
+            T::ZERO
+        };
+        (a, d)
+    };
+    if CONT {
+        acc.par_iter_mut()
+            .zip(drho.par_iter_mut())
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, (a, d))| (*a, *d) = body(i));
+    } else {
+        acc.par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_LEN)
+            .for_each(|(i, a)| *a = body(i).0);
+    }
+}
