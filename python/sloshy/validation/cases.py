@@ -14,9 +14,11 @@ import contextlib
 import csv
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
+from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -28,8 +30,12 @@ DATA = Path(__file__).parent / "data"
 H_OVER_DX = 1.3
 WALL_LAYERS = 3
 
-#: SphWorld arguments that override the cases' own (see :func:`settings`).
-_OVERRIDES: dict[str, Any] = {}
+#: SphWorld arguments that override the cases' own in the current context (see
+#: :func:`settings`): a read-only mapping, which each ``with settings(...)`` replaces for its
+#: block (and its token puts back), so no case run can change another's.
+_OVERRIDES: ContextVar[Mapping[str, Any]] = ContextVar(
+    "sloshy_validation_overrides", default=MappingProxyType({})
+)
 #: Smoothing length per kernel, relative to the cubic spline's: the Wendland C2 kernel needs
 #: h >= 1.5 dx for a lattice-sum error under 1 % (3.8 % at h = dx, 1.05 % at 1.3 dx: the
 #: kernel tests), the quintic spline (support 3h) is used at h = dx (Morris et al. 1997). Both
@@ -37,8 +43,6 @@ _OVERRIDES: dict[str, Any] = {}
 _H_FACTOR = {"cubic_spline": 1.0, "wendland_c2": 1.5 / 1.3, "quintic_spline": 1.0 / 1.3}
 #: An adaptive time step may grow to this multiple of the case's fixed one.
 ADAPTIVE_CAP = 50.0
-#: id(world) -> the largest max_density_error seen at the cases' sampling times.
-_MAX_RHO: dict[int, float] = {}
 
 
 @contextlib.contextmanager
@@ -46,37 +50,53 @@ def settings(**overrides: Any) -> Iterator[None]:
     """Runs the cases inside the block with these SphWorld arguments overriding the cases'
     own: solver, kernel (h is rescaled per kernel, see _H_FACTOR), precision, time_step
     (adaptive: the case's dt becomes a cap of ADAPTIVE_CAP times it), viscosity_form,
-    wall_model, ... Used by :mod:`sloshy.tradeoff`.
+    wall_model, ... Used by :mod:`sloshy.tradeoff`. The overrides are a context variable: they
+    hold for the code run inside the block in this thread (or in a copied context), not for
+    threads started in it.
 
         with settings(solver="delta_sph", kernel="wendland_c2"):
             r = poiseuille(20)
     """
-    global _OVERRIDES
-    saved = _OVERRIDES
-    _OVERRIDES = dict(overrides)
+    token = _OVERRIDES.set(MappingProxyType(dict(overrides)))
     try:
         yield
     finally:
-        _OVERRIDES = saved
+        _OVERRIDES.reset(token)
 
 
 def _h(dx: float, ratio: float = H_OVER_DX) -> float:
     """The smoothing length for spacing dx: ratio dx for the cubic spline, rescaled for the
     kernel in use."""
-    return ratio * dx * _H_FACTOR[_OVERRIDES.get("kernel", "cubic_spline")]
+    return ratio * dx * _H_FACTOR[_OVERRIDES.get().get("kernel", "cubic_spline")]
 
 
 def _world(**kwargs: Any) -> SphWorld:
     """SphWorld(**kwargs) with the active :func:`settings` applied."""
-    params = {**kwargs, **_OVERRIDES}
+    params = {**kwargs, **_OVERRIDES.get()}
     if params.get("time_step") == "adaptive":
         params["dt"] = ADAPTIVE_CAP * kwargs["dt"]
     return SphWorld(**params)
 
 
-def _max_rho(world: SphWorld) -> float:
-    """The largest density error seen while the case ran (and now)."""
-    return max(_MAX_RHO.pop(id(world), 0.0), world.max_density_error())
+class _Run:
+    """A case's world as it runs, and the largest density error seen at the case's sampling
+    times: kept with the world, not in a table keyed by id(world) (ids are reused)."""
+
+    def __init__(self, world: SphWorld):
+        self.world = world
+        self.peak_density_error = 0.0
+
+    def until(self, until: float) -> None:
+        """Advances to `until` (a fixed dt: whole steps, at least one; adaptive: the last step
+        lands on it) and records the density error."""
+        world = self.world
+        if world.step_until(until) == 0 and world.time < until:
+            world.step(1)  # less than half a step was left: the caller's loop must still advance
+        self.peak_density_error = max(self.peak_density_error, world.max_density_error())
+
+    def max_density_error(self) -> float:
+        """The largest density error seen while the case ran (and now)."""
+        return max(self.peak_density_error, self.world.max_density_error())
 
 
 @dataclass
@@ -154,15 +174,6 @@ def interpolate(x: np.ndarray, values: np.ndarray, points: np.ndarray, h: float)
     return (w @ values) / np.maximum(w.sum(axis=1), 1e-300)[:, None]
 
 
-def _run(world: SphWorld, until: float) -> None:
-    """Advances to `until` (a fixed dt: whole steps, at least one; adaptive: the last step
-    lands on it) and records the density error."""
-    if world.step_until(until) == 0 and world.time < until:
-        world.step(1)  # less than half a step was left: the caller's loop must still advance
-    key = id(world)
-    _MAX_RHO[key] = max(_MAX_RHO.get(key, 0.0), world.max_density_error())
-
-
 def _channel(resolution: int, nu: float, c0: float, **params: Any):
     """A periodic channel between walls at y = 0 and y = 1 (the wall faces), at rest."""
     n = resolution
@@ -237,12 +248,13 @@ def hydrostatic(resolution: int = 20, wall_model: str = "adami", t_end: float = 
     )
     world.add_boundary(sample_box_walls((-m, -m), (1.0 + 2 * m, 3.0 + m), dx, WALL_LAYERS))
     world.add_fluid(sample_lattice((0.0, 0.0), (1.0, 1.0), dx))
+    run = _Run(world)
     start = time.perf_counter()
     bottom = []
     sums = np.zeros(n)
     counts = np.zeros(n)
     while world.time < t_end - 1e-9:
-        _run(world, min(t_end, world.time + 0.25))
+        run.until(min(t_end, world.time + 0.25))
         x, p = world.positions, world.pressures
         row = np.clip((x[:, 1] / dx).astype(int), 0, n - 1)
         if world.time >= 5.0 - 1e-9:
@@ -267,7 +279,7 @@ def hydrostatic(resolution: int = 20, wall_model: str = "adami", t_end: float = 
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
-        max_density_error=_max_rho(world),
+        max_density_error=run.max_density_error(),
         wall_time=wall,
         details={
             "bottom_pressure_drift": drift,
@@ -340,10 +352,11 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
         sample_box_walls((-m, -m), (length + 2 * m, 3.0 * height + m), dx, WALL_LAYERS)
     )
     world.add_fluid(sample_lattice((0.0, 0.0), (1.0, height), dx))
+    run = _Run(world)
     start = time.perf_counter()
     T, Z, eta = [], [], []
     while world.time * t_scale < T_end:
-        _run(world, world.time + 0.02 / t_scale)
+        run.until(world.time + 0.02 / t_scale)
         x = world.positions
         T.append(world.time * t_scale)
         Z.append(float(x[:, 0].max()))
@@ -371,7 +384,7 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
-        max_density_error=_max_rho(world),
+        max_density_error=run.max_density_error(),
         wall_time=wall,
         details=details,
         series=series,
@@ -438,10 +451,11 @@ def world_xs(world: SphWorld, dx: float) -> np.ndarray:
 
 def _channel_result(world, n, dx, case, label, times, tol, reference, scale) -> CaseResult:
     y = _rows(0.0, n, dx)
+    run = _Run(world)
     start = time.perf_counter()
     profiles, errors = [], []
     for t in times:
-        _run(world, t)
+        run.until(t)
         u = _profile(world, dx, n)
         ref = reference(y, world.time)
         profiles.append((world.time, u, ref))
@@ -457,7 +471,7 @@ def _channel_result(world, n, dx, case, label, times, tol, reference, scale) -> 
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
-        max_density_error=_max_rho(world),
+        max_density_error=run.max_density_error(),
         wall_time=wall,
         details={"error_at": dict(zip([round(t, 4) for t in times], errors, strict=True))},
         series={"y": y, "profiles": profiles},
@@ -522,8 +536,9 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
     world.add_boundary(fixed)
     world.add_boundary(lid, velocity=(1.0, 0.0))
     world.add_fluid(_grid(g, g))
+    run = _Run(world)
     start = time.perf_counter()
-    _run(world, CAVITY_T_END[reynolds])
+    run.until(CAVITY_T_END[reynolds])
     wall = time.perf_counter() - start
     ref = ghia()[reynolds]
     u_ref, v_ref = ref["u"], ref["v"]
@@ -550,7 +565,7 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
-        max_density_error=_max_rho(world),
+        max_density_error=run.max_density_error(),
         wall_time=wall,
         details={"t_end": CAVITY_T_END[reynolds]},
         series={
@@ -603,10 +618,11 @@ def taylor_green(resolution: int = 40, reynolds: float = 100.0, t_end: float = 1
     u, v = analytic.taylor_green_velocity(x[:, 0], x[:, 1], 0.0, reynolds)
     world.add_fluid(x, np.stack([u, v], axis=1))
     e0 = world.kinetic_energy()
+    run = _Run(world)
     start = time.perf_counter()
     ts, ke = [0.0], [1.0]
     for k in range(1, 11):
-        _run(world, k * t_end / 10)
+        run.until(k * t_end / 10)
         ts.append(world.time)
         ke.append(world.kinetic_energy() / e0)
     wall = time.perf_counter() - start
@@ -623,7 +639,7 @@ def taylor_green(resolution: int = 40, reynolds: float = 100.0, t_end: float = 1
         n_fluid=world.n_fluid,
         n_boundary=world.n_boundary,
         steps=world.steps,
-        max_density_error=_max_rho(world),
+        max_density_error=run.max_density_error(),
         wall_time=wall,
         details={"ke_ratio_end": float(ke_a[-1]), "ke_ratio_expected": float(ref[-1])},
         series={"t": ts_a, "ke": ke_a, "ke_ref": ref},
