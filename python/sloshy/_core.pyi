@@ -15,6 +15,8 @@ __all__ = [
     "__version__",
     "sample_box_walls",
     "sample_lattice",
+    "sample_polygon",
+    "sample_polyline",
 ]
 
 __version__: str
@@ -198,3 +200,16 @@ def sample_lattice(
 def sample_box_walls(
     lower: npt.ArrayLike, size: npt.ArrayLike, spacing: float, layers: int
 ) -> npt.NDArray[np.float64]: ...
+def sample_polyline(points: npt.ArrayLike, spacing: float, layers: int) -> npt.NDArray[np.float64]:
+    """Wall particles along the polyline ``points`` ((N, 2), N >= 2): ``layers`` rows at
+    (l + 1/2) spacings to the left of the direction of travel, each segment of length L split
+    into max(1, round(L / spacing)) equal parts with a particle at the middle of each, and
+    points within spacing / 2 of an earlier one (at the joints) dropped. An (M, 2) array."""
+
+def sample_polygon(
+    points: npt.ArrayLike, spacing: float, layers: int | None = None
+) -> npt.NDArray[np.float64]:
+    """The points of the lattice of spacing ``spacing`` (cell centres, anchored at the origin)
+    inside the polygon ``points`` ((N, 2), N >= 3, even-odd rule), row by row; with
+    ``layers``, only those within ``layers`` spacings of its edges (a hollow solid). An (M, 2)
+    array."""

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ._core import SphWorld, sample_box_walls, sample_lattice
+from ._core import SphWorld, sample_box_walls, sample_lattice, sample_polygon, sample_polyline
 
 __all__ = [
     "BUILTIN",
@@ -229,66 +229,6 @@ def _layers_of(entry: dict, world: SphWorld, required: bool = True) -> int | Non
     return layers
 
 
-def sample_polyline(points: np.ndarray, spacing: float, layers: int) -> np.ndarray:
-    """Wall particles along a polyline: `layers` rows at (l + 1/2) spacing to the left of the
-    direction of travel, each segment sampled at about `spacing`."""
-    out = []
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        d = b - a
-        length = float(np.hypot(*d))
-        if length == 0:
-            continue
-        t = d / length
-        normal = np.array([-t[1], t[0]])
-        k = max(1, round(length / spacing))
-        s = (np.arange(k) + 0.5) / k
-        base = a + np.outer(s, d)
-        for layer in range(layers):
-            out.append(base + normal * (layer + 0.5) * spacing)
-    pts = np.vstack(out) if out else np.zeros((0, 2))
-    # drop near-duplicates at joints
-    keep: list[np.ndarray] = []
-    for p in pts:
-        if not keep or np.min(np.hypot(*(np.array(keep) - p).T)) > 0.5 * spacing:
-            keep.append(p)
-    return np.array(keep).reshape(-1, 2)
-
-
-def _inside(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Even-odd ray casting: which `points` lie inside the polygon."""
-    x, y = points[:, 0], points[:, 1]
-    inside = np.zeros(len(points), bool)
-    for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
-        crosses = (y1 > y) != (y2 > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xc = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        inside ^= crosses & (x < xc)
-    return inside
-
-
-def _edge_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    d = np.full(len(points), np.inf)
-    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
-        ab = b - a
-        t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-300), 0, 1)
-        d = np.minimum(d, np.hypot(*(points - (a + np.outer(t, ab))).T))
-    return d
-
-
-def sample_polygon(poly: np.ndarray, spacing: float, layers: int | None) -> np.ndarray:
-    """Lattice points (spacing, cell centres from the origin) inside the polygon; with
-    `layers`, only those within layers x spacing of its edges (a hollow solid)."""
-    lo = np.floor(poly.min(axis=0) / spacing) * spacing
-    hi = np.ceil(poly.max(axis=0) / spacing) * spacing
-    xs = np.arange(lo[0], hi[0], spacing) + 0.5 * spacing
-    ys = np.arange(lo[1], hi[1], spacing) + 0.5 * spacing
-    cand = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
-    keep = _inside(cand, poly)
-    if layers is not None:
-        keep &= _edge_distance(cand, poly) <= layers * spacing
-    return cand[keep]
-
-
 def _world_keys() -> set[str]:
     """The keyword arguments SphWorld(...) takes."""
     return set(SphWorld().parameters()) | {"threads"}
@@ -381,6 +321,7 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
                 else:
                     key = "points"
                     poly = _points(entry["points"], 2 if section == "wall" else 3)
+                    key = None  # the samplers' errors name their argument themselves
                     pts = (
                         sample_polyline(poly, dx, layers)
                         if section == "wall"

@@ -7,7 +7,7 @@ mod errors;
 mod world;
 
 use crate::sampling;
-use convert::{array2, int_arg, numbers_arg};
+use convert::{array2, int_arg, numbers_arg, points_arg};
 use errors::{guarded, to_py_err, DivergenceError, PreflightError, PreflightWarning};
 use numpy::PyArray2;
 use pyo3::prelude::*;
@@ -47,6 +47,44 @@ fn sample_box_walls<'py>(
     Ok(array2(py, pts))
 }
 
+/// Wall particles along the polyline `points` ((N, 2), N >= 2): `layers` rows at (l + 1/2)
+/// spacings to the left of the direction of travel, each segment split into parts of about
+/// `spacing`, points within spacing / 2 of an earlier one (at the joints) dropped; an (M, 2)
+/// float64 array.
+#[pyfunction]
+fn sample_polyline<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    spacing: f64,
+    layers: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pts = points_arg(py, "points", points)?;
+    let layers = int_arg("layers", layers, 1, i64::MAX)? as usize;
+    let out =
+        guarded(|| sampling::polyline(&pts, spacing, layers))?.map_err(|e| to_py_err(py, e))?;
+    Ok(array2(py, out))
+}
+
+/// The points of the lattice of spacing `spacing` (cell centres from the origin) inside the
+/// polygon `points` ((N, 2), N >= 3); with `layers`, only those within `layers` spacings of
+/// its edges (a hollow solid); an (M, 2) float64 array.
+#[pyfunction]
+#[pyo3(signature = (points, spacing, layers=None))]
+fn sample_polygon<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    spacing: f64,
+    layers: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pts = points_arg(py, "points", points)?;
+    let layers = layers
+        .map(|l| int_arg("layers", l, 1, i64::MAX).map(|l| l as usize))
+        .transpose()?;
+    let out =
+        guarded(|| sampling::polygon(&pts, spacing, layers))?.map_err(|e| to_py_err(py, e))?;
+    Ok(array2(py, out))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
@@ -56,5 +94,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PreflightError", m.py().get_type::<PreflightError>())?;
     m.add_function(wrap_pyfunction!(sample_lattice, m)?)?;
     m.add_function(wrap_pyfunction!(sample_box_walls, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_polyline, m)?)?;
+    m.add_function(wrap_pyfunction!(sample_polygon, m)?)?;
     Ok(())
 }
