@@ -91,19 +91,6 @@ choice! {
     }
 }
 
-impl Solver {
-    /// Whether density is a state variable advanced by the continuity equation (rather than
-    /// summed from positions).
-    pub fn evolves_density(self) -> bool {
-        self == Self::DeltaSph
-    }
-
-    /// Whether the solver has sound waves (a numerical sound speed bounds its time step).
-    pub fn compressible(self) -> bool {
-        self != Self::Dfsph
-    }
-}
-
 choice! {
     /// How wall (boundary) particles get their density and pressure.
     WallModel, "wall_model" {

@@ -742,7 +742,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     fn current_limits(&self) -> StepLimits {
         timestep::limits::<T>(
             &self.params,
-            self.params.solver.compressible(),
+            self.method.get_ref::<K>().compressible(),
             &self.fluid.x,
             &self.fluid.v,
             &self.acc,

@@ -137,6 +137,11 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
         Ok(())
     }
 
+    /// Incompressible: no sound speed bounds the step, only the flow.
+    fn compressible(&self) -> bool {
+        false
+    }
+
     fn stats(&self) -> SolverStats {
         self.stats
     }

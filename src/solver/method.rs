@@ -271,6 +271,11 @@ pub trait Method<T: Real, K: Kernel>: Send + Sync {
         }
     }
 
+    /// Whether the method has sound waves (a numerical sound speed bounds its time step).
+    fn compressible(&self) -> bool {
+        true
+    }
+
     /// Whether the density phase records neighbour lists (when asked) for the force pass.
     fn records_lists(&self) -> bool {
         true

@@ -9,7 +9,7 @@
 
 use super::continuity::Diffusion;
 use crate::kernel::{Kernel, SmoothingKernel};
-use crate::neighbors::NeighborLists;
+use crate::neighbors::{for_each_neighbor, NeighborLists};
 use crate::params::ViscosityForm;
 use crate::particles::{FluidView, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
@@ -267,23 +267,16 @@ fn forces_impl<
         if let Some(b) = boundary.filter(|b| b.near(xi)) {
             let fv_fluid = s.fv;
             s.fv = T::V::ZERO;
-            b.grid.for_each_block_range::<P>(xi, |st, e, image| {
-                for (j, &xj) in b.x[st..e].iter().enumerate() {
-                    let xij = image - xj;
-                    let r2 = xij.length_squared();
-                    if r2 < c.r2max {
-                        let k = st + j;
-                        let n = Neighbor {
-                            pr: b.pr[k],
-                            rho: b.rho[k],
-                            v: b.v[k],
-                            v_real: b.vel[k],
-                        };
-                        pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
-                            kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
-                        );
-                    }
-                }
+            for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+                let n = Neighbor {
+                    pr: b.pr[k],
+                    rho: b.rho[k],
+                    v: b.v[k],
+                    v_real: b.vel[k],
+                };
+                pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
+                    kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                );
             });
             s.fv = if b.viscous { fv_fluid + s.fv } else { fv_fluid };
         }
