@@ -32,6 +32,12 @@ pub fn to_insertion_order<X: Copy, Y: Copy + Default>(
     out
 }
 
+/// Pressures p = pr rho^2 from p / rho^2 and rho in grid order, in insertion order.
+fn pressures_in_insertion_order<T: Real>(id: &[u32], pr: &[T], rho: &[T]) -> Vec<f64> {
+    let p: Vec<T> = pr.iter().zip(rho).map(|(&pr, &r)| pr * r * r).collect();
+    to_insertion_order(id, &p, |r| r.to_f64())
+}
+
 /// Fluid particles, structure of arrays, in grid order (slot s).
 #[derive(Clone, Debug, Default)]
 pub struct Fluid<T: Real> {
@@ -71,13 +77,7 @@ impl<T: Real> Fluid<T> {
 
     /// Pressures p = pr rho^2, in insertion order.
     pub fn pressures(&self) -> Vec<f64> {
-        let p: Vec<T> = self
-            .pr
-            .iter()
-            .zip(&self.rho)
-            .map(|(&pr, &r)| pr * r * r)
-            .collect();
-        to_insertion_order(&self.id, &p, |r| r.to_f64())
+        pressures_in_insertion_order(&self.id, &self.pr, &self.rho)
     }
 }
 
@@ -391,13 +391,7 @@ impl<T: Real> Walls<T> {
 
     /// Pressures in insertion order (p = pr rho^2).
     pub fn pressures(&self) -> Vec<f64> {
-        let p: Vec<T> = self
-            .pr
-            .iter()
-            .zip(&self.rho)
-            .map(|(&pr, &r)| pr * r * r)
-            .collect();
-        to_insertion_order(&self.id, &p, |r| r.to_f64())
+        pressures_in_insertion_order(&self.id, &self.pr, &self.rho)
     }
 }
 

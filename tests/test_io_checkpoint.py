@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import sloshy
-from sloshy import io, scenes
+from sloshy import checkpoint, io, scenes
 
 
 def _small(**kw) -> sloshy.SphWorld:
@@ -88,6 +88,64 @@ def test_resumed_run_is_bitwise_identical(tmp_path, kw):
     for x, y in zip(_state(a), _state(c), strict=True):
         np.testing.assert_array_equal(x, y)
     assert c.parameters() == a.parameters()
+
+
+@pytest.mark.parametrize(
+    ("kw", "fields"),
+    [
+        ({}, set()),
+        ({"solver": "delta_sph", "dt": 2.5e-4}, {"densities"}),
+        ({"solver": "dfsph", "time_step": "adaptive", "dt": 0.01}, {"stiffness"}),
+    ],
+)
+def test_solver_state_is_one_value_that_round_trips(kw, fields):
+    a = _small(**kw)
+    a.step(60)
+    state = a.solver_state()
+    assert set(state) == fields
+    for v in state.values():
+        assert v.shape == (a.n_fluid,) and np.isfinite(v).all()
+
+    def rebuilt(with_state: bool) -> sloshy.SphWorld:
+        w = sloshy.SphWorld(**a.parameters())
+        w.add_boundary(a.boundary_positions)
+        w.add_fluid(a.positions, a.velocities)
+        if with_state:
+            w.set_solver_state(state)
+        w.set_clock(*a.clock)
+        return w
+
+    b, c = rebuilt(True), rebuilt(False)
+    a.step(40)
+    b.step(40)
+    c.step(40)
+    for x, y in zip(_state(a), _state(b), strict=True):
+        np.testing.assert_array_equal(x, y)
+    # the state is what makes the difference (wcsph carries none)
+    assert np.array_equal(a.positions, c.positions) == (not fields)
+    # fields it does not carry, or the wrong length, are refused and change nothing
+    before = b.solver_state()
+    with pytest.raises(ValueError, match="^state: "):
+        b.set_solver_state({"nonsense": np.zeros(b.n_fluid)})
+    if fields:
+        (name,) = fields
+        with pytest.raises(ValueError, match="^state: "):
+            b.set_solver_state({name: np.ones(3)})
+    for k, v in before.items():
+        np.testing.assert_array_equal(v, b.solver_state()[k])
+
+
+def test_checkpoints_of_the_earlier_layout_still_load(tmp_path):
+    # before solver_state(), checkpoints stored delta-SPH's densities as "densities"
+    a = _small(solver="delta_sph", dt=2.5e-4)
+    a.step(100)
+    s = checkpoint.state(a)
+    s["densities"] = s.pop("solver.densities")
+    b = checkpoint.from_state(s)
+    a.step(50)
+    b.step(50)
+    for x, y in zip(_state(a), _state(b), strict=True):
+        np.testing.assert_array_equal(x, y)
 
 
 def test_resume_with_moving_walls_periodic_and_shifting(tmp_path):

@@ -119,7 +119,7 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///     Dehnen & Aly 2012) or "quintic_spline" (support 3h; Morris et al. 1997). Default
 ///     "cubic_spline".
 ///   solver: "wcsph" (the seed's), "delta_sph" (continuity density with diffusion, Molteni &
-///     Colagrossi 2009 / Antuono et al. 2010) or "dfsph" (implicit, incompressible; Bender &
+///     Colagrossi 2009, Fourtakas et al. 2019's hydrostatic correction) or "dfsph" (implicit, incompressible; Bender &
 ///     Koschier 2015). Default "wcsph".
 ///   time_step: "fixed" (dt every step) or "adaptive" (each step dt_safety times the smallest
 ///     of 0.4 h / (c0 + |v|max), 0.125 h^2 / nu and 0.25 sqrt(h / |a|max), at most dt).

@@ -9,7 +9,7 @@
 //! field (rho += grad rho . dr; Sun, Colagrossi, Marrone & Zhang 2017, "The delta-plus-SPH
 //! model", Comput. Methods Appl. Mech. Engrg. 315, eq. 12).
 
-use super::method::{Method, Phase, STABILITY};
+use super::method::{restore_field, Method, Phase, STABILITY};
 use crate::error::SphError;
 use crate::kernel::Kernel;
 use crate::neighbors::CellGrid;
@@ -107,35 +107,14 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
         fluid: &mut Fluid<T>,
         state: &[(&str, Vec<f64>)],
     ) -> Result<(), SphError> {
-        let values = match state {
-            [("densities", v)] => v,
-            _ => {
-                return Err(SphError::invalid(
-                    "state",
-                    "delta_sph carries one field, \"densities\"",
-                ))
-            }
-        };
-        if values.len() != fluid.len() {
-            return Err(SphError::invalid(
-                "state",
-                format!(
-                    "densities has {} values for {} fluid particles",
-                    values.len(),
-                    fluid.len()
-                ),
-            ));
-        }
-        if let Some(bad) = values.iter().find(|&&r| !(r.is_finite() && r > 0.0)) {
-            return Err(SphError::invalid(
-                "state",
-                format!("densities must be positive and finite, got {bad}"),
-            ));
-        }
-        for (slot, &id) in fluid.id.iter().enumerate() {
-            fluid.rho[slot] = T::from_f64(values[id as usize]);
-        }
-        Ok(())
+        restore_field(
+            state,
+            "densities",
+            &fluid.id,
+            &mut fluid.rho,
+            |r| r.is_finite() && r > 0.0,
+            "positive and finite",
+        )
     }
 
     /// The acoustic coefficient is 0.6, not 1: the density diffusion (an explicit diffusion

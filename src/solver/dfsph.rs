@@ -29,7 +29,7 @@
 //! long-range modes.
 //! Every function here is gather-style and deterministic for any thread count.
 
-use super::method::{Method, Phase, SolverStats, STABILITY};
+use super::method::{restore_field, Method, Phase, SolverStats, STABILITY};
 use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
@@ -109,32 +109,14 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
         fluid: &mut Fluid<T>,
         state: &[(&str, Vec<f64>)],
     ) -> Result<(), SphError> {
-        let k = match state {
-            [("stiffness", v)] => v,
-            _ => {
-                return Err(SphError::invalid(
-                    "state",
-                    "dfsph carries one field, \"stiffness\"",
-                ))
-            }
-        };
-        if k.len() != fluid.len() {
-            return Err(SphError::invalid(
-                "state",
-                format!(
-                    "stiffness has {} values for {} fluid particles",
-                    k.len(),
-                    fluid.len()
-                ),
-            ));
-        }
-        if !k.iter().all(|v| v.is_finite()) {
-            return Err(SphError::invalid("state", "stiffness must be finite"));
-        }
-        for (slot, &id) in fluid.id.iter().enumerate() {
-            fluid.pr[slot] = T::from_f64(k[id as usize]);
-        }
-        Ok(())
+        restore_field(
+            state,
+            "stiffness",
+            &fluid.id,
+            &mut fluid.pr,
+            f64::is_finite,
+            "finite",
+        )
     }
 
     /// Incompressible: no sound speed bounds the step, only the flow.

@@ -155,6 +155,49 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
     }
 }
 
+/// The one field `name` of a method's carried state, checked to hold a value per fluid particle
+/// (n) and each value to pass `valid` (described by `what`), then written, in insertion order,
+/// into `slots` (grid order, slot s holding insertion index `id[s]`) with `T::from_f64`.
+pub fn restore_field<T: Real>(
+    state: &[(&str, Vec<f64>)],
+    name: &str,
+    id: &[u32],
+    slots: &mut [T],
+    valid: impl Fn(f64) -> bool,
+    what: &str,
+) -> Result<(), SphError> {
+    let values = match state {
+        [(n, v)] if *n == name => v,
+        _ => {
+            let got: Vec<&str> = state.iter().map(|(n, _)| *n).collect();
+            return Err(SphError::invalid(
+                "state",
+                format!("this solver carries one field, {name:?}; got {got:?}"),
+            ));
+        }
+    };
+    if values.len() != id.len() {
+        return Err(SphError::invalid(
+            "state",
+            format!(
+                "{name} has {} values for {} fluid particles",
+                values.len(),
+                id.len()
+            ),
+        ));
+    }
+    if let Some(bad) = values.iter().find(|&&v| !valid(v)) {
+        return Err(SphError::invalid(
+            "state",
+            format!("{name} must be {what}, got {bad}"),
+        ));
+    }
+    for (slot, &i) in id.iter().enumerate() {
+        slots[slot] = T::from_f64(values[i as usize]);
+    }
+    Ok(())
+}
+
 /// Neighbour-list capacity per particle: 1.25 times the neighbours of a particle in a full
 /// lattice, pi (support / dx)^2 (a particle with more iterates cells instead).
 fn list_stride<K: Kernel>(params: &Params) -> usize {
