@@ -217,6 +217,9 @@ def test_ctrl_c_leaves_complete_output(tmp_path):
         [sys.executable, "-m", "sloshy.cli", "run", "dam-break", "--until", "1000",
          "--every", "200", "--out", str(out), "--no-render"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a suite started as a background job passes SIGINT on ignored: the child gets the
+        # default disposition, so that Python installs its KeyboardInterrupt handler
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     deadline = time.time() + 60
     while not (out / "frame_00003.vtu").exists() and time.time() < deadline:

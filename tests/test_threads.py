@@ -34,6 +34,16 @@ def test_step_releases_the_gil():
 
 
 def test_ctrl_c_stops_between_two_steps():
+    # a suite started as a background job inherits SIGINT ignored, and then no signal would
+    # arrive: this test runs with Python's own handler
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        _ctrl_c_stops_between_two_steps()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _ctrl_c_stops_between_two_steps():
     w = scenes.dam_break()
     timer = threading.Timer(0.3, _thread.interrupt_main, args=(signal.SIGINT,))
     timer.start()
