@@ -3,7 +3,7 @@
 
 use crate::kernel::Kernel;
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
-use crate::params::{Choice, Params, TimeStep};
+use crate::params::{Choice, Params, ParticleMass, TimeStep};
 use crate::particles::{Fluid, Walls};
 use crate::real::{vec_to, Real, Vector};
 use crate::solver::Method;
@@ -24,6 +24,8 @@ pub struct Report<'a, T: Real, K: Kernel> {
     pub limits: StepLimits,
     /// The last step's length (before the first step: the given dt).
     pub dt_now: f64,
+    /// Particle mass m0.
+    pub mass: f64,
 }
 
 /// A description of the world: solver, kernel, precision, the phases that run and those
@@ -58,6 +60,14 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         K::SUPPORT,
         dx,
         neighbours
+    ));
+    line(format!(
+        "particle mass: m0 = {} ({})",
+        r.mass,
+        match p.particle_mass {
+            ParticleMass::Lattice => "lattice: a full lattice at rest sums to rest_density",
+            ParticleMass::Seed => "seed: rest_density dx^2",
+        }
     ));
     let on_off = |b: bool| if b { "on" } else { "off" };
     let g = p.body_acceleration(f64::INFINITY);

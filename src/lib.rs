@@ -34,8 +34,8 @@ mod testutil;
 pub use error::SphError;
 pub use kernel::{CubicSpline, Kernel, QuinticSpline, SmoothingKernel, WendlandC2};
 pub use params::{
-    Choice, KernelKind, Params, Precision, PreflightMode, Solver, TimeStep, ViscosityForm,
-    WallModel, WallSlip,
+    Choice, KernelKind, Params, ParticleMass, Precision, PreflightMode, Solver, TimeStep,
+    ViscosityForm, WallModel, WallSlip,
 };
 pub use preflight::Finding;
 pub use real::Real;

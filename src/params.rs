@@ -141,6 +141,20 @@ choice! {
 }
 
 choice! {
+    /// How the particle mass m0 follows from the spacing dx.
+    ParticleMass, "particle_mass" {
+        /// m0 = rho0 / sum_k W(|k| dx) over the offsets k of a full square lattice: a lattice
+        /// at rest sums to rho0 exactly, so a scene starts at rest instead of with the
+        /// kernel's lattice error as a pressure kick (cubic spline at h = dx: +8.6e-4, 830 kPa
+        /// at the seed's c0).
+        #[default]
+        Lattice = "lattice",
+        /// m0 = rho0 dx^2, the seed's (the kernel's lattice error stays in the start).
+        Seed = "seed",
+    }
+}
+
+choice! {
     /// The float type of the whole solver (the world's type parameter, chosen once).
     Precision, "precision" {
         /// 64-bit floats.
@@ -208,8 +222,8 @@ for_each_kernel!(kernel_kind);
 pub struct Params {
     /// Smoothing length h (length); the kernel support radius is 2h. Seed: 0.5.
     pub h: f64,
-    /// Initial particle spacing dx (length), which sets the particle mass m0 = rho0 dx^2.
-    /// None: dx = h (the seed).
+    /// Initial particle spacing dx (length), which sets the particle mass (see
+    /// [`ParticleMass`]). None: dx = h (the seed).
     pub spacing: Option<f64>,
     /// Rest density rho0 (mass / length^2). Seed: 1000.
     pub rest_density: f64,
@@ -279,6 +293,8 @@ pub struct Params {
     pub max_iterations: u32,
     /// What the checks before the first step after a change do with a problem.
     pub preflight: PreflightMode,
+    /// How the particle mass follows from the spacing.
+    pub particle_mass: ParticleMass,
 }
 
 impl Default for Params {
@@ -312,6 +328,7 @@ impl Default for Params {
             density_tolerance: 1e-3,
             max_iterations: 100,
             preflight: PreflightMode::Warn,
+            particle_mass: ParticleMass::Lattice,
         }
     }
 }
@@ -522,6 +539,7 @@ mod tests {
         round_trip::<ViscosityForm>();
         round_trip::<Precision>();
         round_trip::<PreflightMode>();
+        round_trip::<ParticleMass>();
         round_trip::<KernelKind>();
         assert_eq!(
             WallModel::parse("x").unwrap_err().to_string(),

@@ -21,6 +21,8 @@ pub struct Checks<'a, T: Real, K: Kernel> {
     pub mass: T,
     /// The density a full lattice at rest sums to.
     pub lattice_density: f64,
+    /// sum_k W(|k| dx) over a full lattice (1 / dx^2 for an exact kernel).
+    pub kernel_lattice_sum: f64,
     /// The fluid, in grid order.
     pub fluid: &'a Fluid<T>,
     /// The fluid's grid.
@@ -45,15 +47,18 @@ pub fn check<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
         c.walls,
         c.params.resolved_spacing(),
     );
-    // the kernel must sum a full lattice to about rho0 at this h / dx
-    let lattice = c.lattice_density / c.params.rest_density - 1.0;
+    // the kernel must sum a full lattice to about 1 / dx^2 at this h / dx, whatever the
+    // particle mass makes of it: a kernel this far off resolves the fluid badly
+    let dx = c.params.resolved_spacing();
+    let lattice = dx * dx * c.kernel_lattice_sum - 1.0;
     if lattice.abs() > 0.01 {
         out.push(Finding {
             code: "kernel_resolution",
             message: format!(
-                "kernel {} at h = {:.3} dx sums a full lattice to {:+.2} % of rest_density \
-                     (the fluid starts that far from rest; more than 1 % makes violent \
-                     starts); use a larger h / spacing (wendland_c2: h >= 1.5 dx)",
+                "kernel {} at h = {:.3} dx sums a full lattice to {:+.2} % of 1 / dx^2 (it \
+                 resolves the fluid that badly, and with particle_mass=\"seed\" the fluid \
+                 starts that far from rest; more than 1 % makes violent starts); use a larger \
+                 h / spacing (wendland_c2: h >= 1.5 dx)",
                 K::NAME,
                 c.params.h / c.params.resolved_spacing(),
                 100.0 * lattice

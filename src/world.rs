@@ -10,7 +10,7 @@ use crate::eos::Tait;
 use crate::error::SphError;
 use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
-use crate::params::{positive, Choice, Params, PreflightMode, TimeStep, WallSlip};
+use crate::params::{positive, Choice, Params, ParticleMass, PreflightMode, TimeStep, WallSlip};
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES};
 use crate::preflight::{self, Checks, Finding};
 use crate::real::{vec_from, vec_to, Real, Vector};
@@ -25,7 +25,7 @@ use std::ops::Range;
 pub struct World<T: Real, K: Kernel = CubicSpline> {
     params: Params,
     kernel: SmoothingKernel<T, K>,
-    /// Particle mass m0 = rho0 dx^2.
+    /// Particle mass m0 (see `ParticleMass`).
     mass: T,
     /// The density a particle inside a full lattice at rest sums to, m0 sum_k W(|k| dx).
     lattice_density: f64,
@@ -92,7 +92,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         let dx = params.resolved_spacing();
         let c0 = params.resolved_sound_speed();
         let kernel = SmoothingKernel::<T, K>::new(params.h);
-        let mass = params.rest_density * dx * dx;
+        // what a particle inside a full lattice at rest sums, sum_k W(|k| dx)
+        let lattice_sum = SmoothingKernel::<f64, K>::new(params.h).lattice_sum(dx);
+        let mass = match params.particle_mass {
+            ParticleMass::Lattice => params.rest_density / lattice_sum,
+            ParticleMass::Seed => params.rest_density * dx * dx,
+        };
         let eos = Tait::with_background(
             params.rest_density,
             c0,
@@ -151,8 +156,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         let walls = Walls::new(support, periods, params.wall_slip == WallSlip::NoSlip);
         let mass = T::from_f64(mass);
-        let lattice_density =
-            mass.to_f64() * SmoothingKernel::<f64, K>::new(params.h).lattice_sum(dx);
+        let lattice_density = mass.to_f64() * lattice_sum;
         Ok(Self {
             kernel,
             mass,
@@ -765,6 +769,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             kernel: &self.kernel,
             mass: self.mass,
             lattice_density: self.lattice_density,
+            kernel_lattice_sum: self.lattice_density / self.mass.to_f64(),
             fluid: &self.fluid,
             grid: &self.grid,
             walls: &self.walls,
@@ -804,6 +809,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             walls: &self.walls,
             limits,
             dt_now: self.dt_now,
+            mass: self.mass.to_f64(),
         })
     }
 
@@ -894,7 +900,8 @@ impl<T: Real, K: Kernel> World<T, K> {
         Ok(())
     }
 
-    /// Particle mass m0 = rho0 dx^2 (mass per unit depth).
+    /// Particle mass m0 (mass per unit depth): rho0 / sum_k W(|k| dx) by default, rho0 dx^2
+    /// with `ParticleMass::Seed`.
     pub fn mass(&self) -> f64 {
         self.mass.to_f64()
     }

@@ -4,7 +4,8 @@
 //!
 //! Why hard-coded values: these digests were recorded from the code before the core was
 //! restructured (issue "One core that reads as the algorithm"), whose contract is that results
-//! do not change by a single bit. They are not a statement that the results are right (the
+//! do not change by a single bit, and re-recorded once since, in the commit that made the
+//! lattice-normalised particle mass the default (an intended change of every result). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -15,8 +16,8 @@
 
 use sloshy::sampling::{box_walls, lattice};
 use sloshy::{
-    Choice, CubicSpline, Kernel, KernelKind, Params, QuinticSpline, Real, Solver, TimeStep,
-    WallModel, WallSlip, WendlandC2, World,
+    Choice, CubicSpline, Kernel, KernelKind, Params, ParticleMass, QuinticSpline, Real, Solver,
+    TimeStep, WallModel, WallSlip, WendlandC2, World,
 };
 
 /// FNV-1a over 64-bit words.
@@ -215,6 +216,31 @@ fn scenes() -> Vec<(String, String, Scene)> {
     s.moving_lid = true;
     s.params.viscosity = 0.0;
     options.push(("delta_sph/moving-walls-inviscid", s));
+    // the seed's mass reproduces the results from before the lattice-normalised default
+    for (name, solver, kernel, wall) in [
+        (
+            "seed-mass/wcsph/cubic_spline/summation",
+            Solver::Wcsph,
+            cubic,
+            WallModel::Summation,
+        ),
+        (
+            "seed-mass/delta_sph/cubic_spline/adami",
+            Solver::DeltaSph,
+            cubic,
+            WallModel::Adami,
+        ),
+        (
+            "seed-mass/dfsph/quintic_spline/summation",
+            Solver::Dfsph,
+            KernelKind::QuinticSpline,
+            WallModel::Summation,
+        ),
+    ] {
+        let mut s = base(solver, kernel, wall);
+        s.params.particle_mass = ParticleMass::Seed;
+        options.push((name, s));
+    }
     let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
     s.params.neighbor_lists = true;
     options.push(("wcsph/neighbor-lists", s));
@@ -237,98 +263,130 @@ fn scenes() -> Vec<(String, String, Scene)> {
 
 /// (scene, precision, digest), recorded before the restructuring.
 const EXPECTED: &[(&str, &str, u64)] = &[
-    ("wcsph/cubic_spline/summation", "f64", 0x447a1131afede0e1),
-    ("wcsph/cubic_spline/summation", "f32", 0x9afdb50cc25d5d0f),
-    ("wcsph/cubic_spline/adami", "f64", 0x4e58302c3c8debfb),
-    ("wcsph/cubic_spline/adami", "f32", 0xff88fd0f9978c69f),
-    ("wcsph/wendland_c2/summation", "f64", 0xd7e4a5af44b0a3ec),
-    ("wcsph/wendland_c2/summation", "f32", 0x98e54f8acdb81134),
-    ("wcsph/wendland_c2/adami", "f64", 0x249999b65e3f376d),
-    ("wcsph/wendland_c2/adami", "f32", 0x02871add825ada63),
-    ("wcsph/quintic_spline/summation", "f64", 0x7c9029c2fafb06b3),
-    ("wcsph/quintic_spline/summation", "f32", 0xc547d1c4246d5441),
-    ("wcsph/quintic_spline/adami", "f64", 0xbb2d6b4c541fda3c),
-    ("wcsph/quintic_spline/adami", "f32", 0x20dde1bbfe8ef8b0),
+    ("wcsph/cubic_spline/summation", "f64", 0xace266a5f6852b7c),
+    ("wcsph/cubic_spline/summation", "f32", 0xc4b0d71274548ec0),
+    ("wcsph/cubic_spline/adami", "f64", 0xe57c921c50442ed3),
+    ("wcsph/cubic_spline/adami", "f32", 0x218423a45fd94556),
+    ("wcsph/wendland_c2/summation", "f64", 0x69980cf370cd7234),
+    ("wcsph/wendland_c2/summation", "f32", 0x7e288dda5e1655c3),
+    ("wcsph/wendland_c2/adami", "f64", 0xfaaf5a8b20321d1c),
+    ("wcsph/wendland_c2/adami", "f32", 0x66b3bd2f6191d43d),
+    ("wcsph/quintic_spline/summation", "f64", 0x848f945db8b53713),
+    ("wcsph/quintic_spline/summation", "f32", 0x88b32ba5d33dd6ac),
+    ("wcsph/quintic_spline/adami", "f64", 0xf55e061eccc8b1d6),
+    ("wcsph/quintic_spline/adami", "f32", 0x00ebea3fbac3120e),
     (
         "delta_sph/cubic_spline/summation",
         "f64",
-        0x5376b5a5b73d10de,
+        0xf2e64627e7b24bf7,
     ),
     (
         "delta_sph/cubic_spline/summation",
         "f32",
-        0x8ca300a024a983c1,
+        0x2bcf667513079fea,
     ),
-    ("delta_sph/cubic_spline/adami", "f64", 0x60c2abb1fd986e5c),
-    ("delta_sph/cubic_spline/adami", "f32", 0x8cd4256f7171c44d),
-    ("delta_sph/wendland_c2/summation", "f64", 0x3c76f96c143cd0d2),
-    ("delta_sph/wendland_c2/summation", "f32", 0x8d0bc87256e50b28),
-    ("delta_sph/wendland_c2/adami", "f64", 0x612fa46049c13eb6),
-    ("delta_sph/wendland_c2/adami", "f32", 0x68e20c42cb7a60a8),
+    ("delta_sph/cubic_spline/adami", "f64", 0x935f985a9402fe75),
+    ("delta_sph/cubic_spline/adami", "f32", 0x92cb8f30ffacc17b),
+    ("delta_sph/wendland_c2/summation", "f64", 0xd39b081f38401710),
+    ("delta_sph/wendland_c2/summation", "f32", 0x1298cd67f55d70cb),
+    ("delta_sph/wendland_c2/adami", "f64", 0xa17473140b737ec6),
+    ("delta_sph/wendland_c2/adami", "f32", 0xe7732c33a43cd774),
     (
         "delta_sph/quintic_spline/summation",
         "f64",
-        0xc7c3a342c7910789,
+        0x005f5f98bd7d21db,
     ),
     (
         "delta_sph/quintic_spline/summation",
         "f32",
-        0xd701112021b82237,
+        0xa5dd60f6853b9be3,
     ),
-    ("delta_sph/quintic_spline/adami", "f64", 0x68724d824c412b0b),
-    ("delta_sph/quintic_spline/adami", "f32", 0xd2264cdeeb32d2cb),
-    ("dfsph/cubic_spline/summation", "f64", 0x8d7a88c0ef3a39a7),
-    ("dfsph/cubic_spline/summation", "f32", 0xd8e379cb62f8c002),
-    ("dfsph/cubic_spline/adami", "f64", 0xea6cdd3e36013413),
-    ("dfsph/cubic_spline/adami", "f32", 0x5922e53666e3fe38),
-    ("dfsph/wendland_c2/summation", "f64", 0xa336116dbc848cec),
-    ("dfsph/wendland_c2/summation", "f32", 0x41e964f5b4787789),
-    ("dfsph/wendland_c2/adami", "f64", 0x5a59c5039bac5f5c),
-    ("dfsph/wendland_c2/adami", "f32", 0x5f198f2a70fe272a),
-    ("dfsph/quintic_spline/summation", "f64", 0x1b54f60009dee103),
-    ("dfsph/quintic_spline/summation", "f32", 0xa2d7c9e72f244a8e),
-    ("dfsph/quintic_spline/adami", "f64", 0x04886058de1a25cf),
-    ("dfsph/quintic_spline/adami", "f32", 0xcc5c93fb3f1c523d),
-    ("wcsph/adaptive", "f64", 0x03053a9682946ba8),
-    ("wcsph/adaptive", "f32", 0x1a57b35297f163da),
-    ("delta_sph/adaptive", "f64", 0xa1589e7086a69a02),
-    ("delta_sph/adaptive", "f32", 0x136a764e7d94f507),
-    ("dfsph/adaptive", "f64", 0x45971f321fb3941c),
-    ("dfsph/adaptive", "f32", 0xbd5a61493c5a4d62),
-    ("wcsph/periodic-shifting", "f64", 0xdd955d2144c1e39f),
-    ("wcsph/periodic-shifting", "f32", 0xfd89c223431bcc78),
-    ("delta_sph/periodic-shifting", "f64", 0xfe295fcf1562da85),
-    ("delta_sph/periodic-shifting", "f32", 0xe8baaf3191ba2d6a),
+    ("delta_sph/quintic_spline/adami", "f64", 0x828fd6855ade8d59),
+    ("delta_sph/quintic_spline/adami", "f32", 0x87da069f8b1ecc57),
+    ("dfsph/cubic_spline/summation", "f64", 0x81ddaf3bbb0e088f),
+    ("dfsph/cubic_spline/summation", "f32", 0x1cb42b9c153d62dd),
+    ("dfsph/cubic_spline/adami", "f64", 0xcbd051ad211340c9),
+    ("dfsph/cubic_spline/adami", "f32", 0x179ec780439ea6fc),
+    ("dfsph/wendland_c2/summation", "f64", 0x01f3d453f73505ec),
+    ("dfsph/wendland_c2/summation", "f32", 0x624c35212adc3ad1),
+    ("dfsph/wendland_c2/adami", "f64", 0x393b46fe7b27a17e),
+    ("dfsph/wendland_c2/adami", "f32", 0x9f62fefe46b149bc),
+    ("dfsph/quintic_spline/summation", "f64", 0x8a7bc1c906833a1b),
+    ("dfsph/quintic_spline/summation", "f32", 0xe268349872e3f553),
+    ("dfsph/quintic_spline/adami", "f64", 0xdfbd345c45c7374c),
+    ("dfsph/quintic_spline/adami", "f32", 0x4ae31290ca2369cd),
+    ("wcsph/adaptive", "f64", 0xd18fc6d89a0e3b41),
+    ("wcsph/adaptive", "f32", 0xe1089fc2f44dc5b5),
+    ("delta_sph/adaptive", "f64", 0xcfa82f5be157918d),
+    ("delta_sph/adaptive", "f32", 0x376b700b8ebc0ba0),
+    ("dfsph/adaptive", "f64", 0xd35daba6cff1285e),
+    ("dfsph/adaptive", "f32", 0xe3e97c0ae5d336d3),
+    ("wcsph/periodic-shifting", "f64", 0x95b86a9ca400e244),
+    ("wcsph/periodic-shifting", "f32", 0x342712c81d23a934),
+    ("delta_sph/periodic-shifting", "f64", 0x05b9df6b50c0a481),
+    ("delta_sph/periodic-shifting", "f32", 0x8412610fe10598ff),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",
-        0x3956515becc7ded6,
+        0x20d99170478377ab,
     ),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f32",
-        0x14e6abeffc4a8c79,
+        0x50f7671ee23dfafe,
     ),
     (
         "wcsph/free-slip-unclamped-background",
         "f64",
-        0x91f8cc0b737e7163,
+        0xf96c66441a3f733f,
     ),
     (
         "wcsph/free-slip-unclamped-background",
         "f32",
-        0x5de62d481a5315e9,
+        0xebab14e3bd8cb5cf,
     ),
-    ("dfsph/moving-walls", "f64", 0x1af2357d49b0d1a8),
-    ("dfsph/moving-walls", "f32", 0x66d5bc6e7bbcc092),
-    ("delta_sph/moving-walls-inviscid", "f64", 0x0d1b0d7733f65feb),
-    ("delta_sph/moving-walls-inviscid", "f32", 0x7b5e6370a1fbff79),
-    ("wcsph/neighbor-lists", "f64", 0x447a1131afede0e1),
-    ("wcsph/neighbor-lists", "f32", 0x9afdb50cc25d5d0f),
-    ("wcsph/seed-sound-speed", "f64", 0x95c39bdf93372a6a),
-    ("wcsph/seed-sound-speed", "f32", 0x0cea8c96ad81f65e),
-    ("wcsph/divergence", "f64", 0xf36ad9dbd06e7ce0),
-    ("wcsph/divergence", "f32", 0xe0bc2b7afacdc89a),
+    ("dfsph/moving-walls", "f64", 0x6185736407db2af3),
+    ("dfsph/moving-walls", "f32", 0xa92d24fe43cc468a),
+    ("delta_sph/moving-walls-inviscid", "f64", 0x025b7d4f65894c96),
+    ("delta_sph/moving-walls-inviscid", "f32", 0xf629f75cbc7f54d8),
+    ("wcsph/neighbor-lists", "f64", 0xace266a5f6852b7c),
+    ("wcsph/neighbor-lists", "f32", 0xc4b0d71274548ec0),
+    ("wcsph/seed-sound-speed", "f64", 0xc36e188f64e77416),
+    ("wcsph/seed-sound-speed", "f32", 0x57fcde503c7906b9),
+    ("wcsph/divergence", "f64", 0x3530d83b0c702f9d),
+    ("wcsph/divergence", "f32", 0x1ceff82ddaeaadf8),
+    // the digests recorded before the restructuring for these runs, which the seed's mass
+    // must reproduce
+    (
+        "seed-mass/wcsph/cubic_spline/summation",
+        "f64",
+        0x447a1131afede0e1,
+    ),
+    (
+        "seed-mass/wcsph/cubic_spline/summation",
+        "f32",
+        0x9afdb50cc25d5d0f,
+    ),
+    (
+        "seed-mass/delta_sph/cubic_spline/adami",
+        "f64",
+        0x60c2abb1fd986e5c,
+    ),
+    (
+        "seed-mass/delta_sph/cubic_spline/adami",
+        "f32",
+        0x8cd4256f7171c44d,
+    ),
+    (
+        "seed-mass/dfsph/quintic_spline/summation",
+        "f64",
+        0x1b54f60009dee103,
+    ),
+    (
+        "seed-mass/dfsph/quintic_spline/summation",
+        "f32",
+        0xa2d7c9e72f244a8e,
+    ),
 ];
 
 #[test]

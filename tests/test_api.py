@@ -27,13 +27,44 @@ def test_seed_defaults():
     w = sloshy.SphWorld()
     assert (w.h, w.spacing, w.rest_density, w.gravity) == (0.5, 0.5, 1000.0, (0.0, -9.8))
     assert (w.viscosity, w.gamma, w.dt, w.precision, w.domain) == (0.08, 7.0, 5e-4, "f64", None)
-    # c0 = |g| / eta with eta = 0.01; k = rho0 c0^2 / gamma; m0 = rho0 dx^2
+    # c0 = |g| / eta with eta = 0.01; k = rho0 c0^2 / gamma
     assert w.sound_speed == pytest.approx(980.0)
     assert w.stiffness == pytest.approx(1000.0 * 980.0**2 / 7.0)
-    assert w.mass == pytest.approx(250.0)
+    # m0 = rho0 / sum_k W(|k| dx) over a full lattice (the cubic spline of DESIGN.md at
+    # h = dx = 0.5), the seed's rho0 dx^2 = 250 as an option
+    sigma = 10.0 / (7.0 * np.pi * 0.25)
+    k = np.arange(-3, 4)
+    q = np.hypot(*np.meshgrid(k, k)).ravel() * 0.5 / 0.5
+    w_sum = sigma * np.where(
+        q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0)
+    ).sum()
+    assert w.particle_mass == "lattice"
+    assert w.mass == pytest.approx(1000.0 / w_sum, rel=1e-12)
+    assert w.mass == pytest.approx(250.0 / 1.000864, rel=1e-5)  # the seed's lattice error
+    assert sloshy.SphWorld(particle_mass="seed").mass == 250.0
     assert w.support_radius == pytest.approx(1.0)
     assert w.viscosity_form == "symmetric" and w.clamp_pressure is True
     assert (w.n_fluid, w.n_boundary, w.steps, w.time) == (0, 0, 0, 0.0)
+
+
+@pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2", "quintic_spline"])
+@pytest.mark.parametrize("h_over_dx", [1.0, 1.3, 1.5])
+def test_a_lattice_at_rest_sums_to_rest_density(kernel, h_over_dx):
+    # with the default mass, an interior particle of a lattice at rest has rho = rho0 to
+    # round-off (the seed's mass leaves the kernel's lattice error, e.g. +0.086 % for the
+    # cubic spline at h = dx)
+    dx = 0.1
+    for mass in ["lattice", "seed"]:
+        w = sloshy.SphWorld(h=h_over_dx * dx, spacing=dx, gravity=(0, 0), sound_speed=10.0,
+                            kernel=kernel, particle_mass=mass, preflight="off")  # fmt: skip
+        w.add_fluid(sloshy.sample_lattice((0, 0), (3.0, 3.0), dx))
+        inner = np.all(np.abs(w.positions - 1.5) < 0.5, axis=1)
+        rho = w.densities[inner]
+        assert np.ptp(rho) <= 1e-12 * 1000
+        if mass == "lattice":
+            assert rho == pytest.approx(1000.0, rel=1e-12)
+        else:
+            assert abs(rho[0] / 1000.0 - 1) > 1e-5  # every kernel's lattice error shows
 
 
 def test_arguments_are_keyword_only():
@@ -95,9 +126,9 @@ def test_diagnostics_match_their_definitions():
     assert w.total_mass() == 3 * m
     assert w.kinetic_energy() == pytest.approx(0.5 * m * np.sum(v**2))
     np.testing.assert_allclose(w.linear_momentum(), m * v.sum(axis=0))
-    # three isolated particles: rho = m0 W(0) = rho0 dx^2 10 / (7 pi h^2) = rho0 10 / (7 pi)
-    np.testing.assert_allclose(w.densities, 1000.0 * 10 / (7 * np.pi))
-    assert w.max_density_error() == pytest.approx(10 / (7 * np.pi) - 1)
+    # three isolated particles: rho = m0 W(0) = m0 10 / (7 pi h^2)
+    np.testing.assert_allclose(w.densities, m * 10 / (7 * np.pi * 0.25))
+    assert w.max_density_error() == pytest.approx(m * 10 / (7 * np.pi * 0.25) / 1000.0 - 1)
 
 
 def test_f32_world_reports_float64_arrays():

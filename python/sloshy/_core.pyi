@@ -72,6 +72,7 @@ class SphWorld:
         density_tolerance: float = 0.001,
         max_iterations: int = 100,
         preflight: Literal["warn", "error", "off"] = "warn",
+        particle_mass: Literal["lattice", "seed"] = "lattice",
     ) -> SphWorld: ...
     def add_fluid(
         self, positions: npt.ArrayLike, velocities: npt.ArrayLike | None = None
@@ -113,6 +114,8 @@ class SphWorld:
     def solver(self) -> Literal["wcsph", "delta_sph", "dfsph"]: ...
     @property
     def time_step(self) -> Literal["fixed", "adaptive"]: ...
+    @property
+    def particle_mass(self) -> Literal["lattice", "seed"]: ...
     @property
     def positions(self) -> npt.NDArray[np.float64]: ...
     @property

@@ -132,6 +132,10 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///   preflight: what the checks before the first step (after any change) do with a problem
 ///     (close or coincident particles, fluid in walls, a fixed dt above a stability limit):
 ///     "warn" (PreflightWarning), "error" (PreflightError) or "off". Default "warn".
+///   particle_mass: "lattice" (m0 = rest_density / sum_k W(|k| dx): a full lattice at rest
+///     sums to rest_density exactly, so scenes start at rest) or "seed" (m0 = rest_density
+///     dx^2, the seed's, whose lattice error (+0.086 % with the cubic spline at h = dx) starts
+///     every scene with a pressure kick). Default "lattice".
 ///   neighbor_lists: record neighbour lists in the density pass and reuse them for the forces:
 ///     about 12 % faster, about 65 bytes more per particle (h = dx). Default False; results are
 ///     bitwise the same.
@@ -188,7 +192,7 @@ impl SphWorld {
                         wall_model=None, wall_slip=None, background_pressure=None,
                         particle_shifting=None, kernel=None, solver=None, time_step=None,
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
-                        max_iterations=None, preflight=None),
+                        max_iterations=None, preflight=None, particle_mass=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=0.0005, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
@@ -197,7 +201,7 @@ impl SphWorld {
                              wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
                              dt_safety=1.0, density_diffusion=0.2, density_tolerance=0.001, \
-                             max_iterations=100, preflight='warn')")]
+                             max_iterations=100, preflight='warn', particle_mass='lattice')")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -231,6 +235,7 @@ impl SphWorld {
         density_tolerance: Option<&Bound<'_, PyAny>>,
         max_iterations: Option<&Bound<'_, PyAny>>,
         preflight: Option<&Bound<'_, PyAny>>,
+        particle_mass: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
@@ -304,6 +309,7 @@ impl SphWorld {
                 .transpose()?
                 .map_or(d.max_iterations, |m| m as u32),
             preflight: choice_arg(preflight)?,
+            particle_mass: choice_arg(particle_mass)?,
         };
         let world = match precision {
             Precision::F64 => KernelWorld::new(params).map(AnyWorld::F64),
@@ -529,6 +535,7 @@ impl SphWorld {
         d.set_item("density_tolerance", p.density_tolerance)?;
         d.set_item("max_iterations", p.max_iterations)?;
         d.set_item("preflight", p.preflight.name())?;
+        d.set_item("particle_mass", p.particle_mass.name())?;
         Ok(d)
     }
 
@@ -767,7 +774,7 @@ impl SphWorld {
         with!(&self.world, w => w.stiffness())
     }
 
-    /// Particle mass m0 = rho0 dx^2.
+    /// Particle mass m0 (see particle_mass).
     #[getter]
     fn mass(&self) -> f64 {
         with!(&self.world, w => w.mass())
@@ -795,6 +802,12 @@ impl SphWorld {
     #[getter]
     fn solver(&self) -> &'static str {
         with!(&self.world, w => w.params().solver.name())
+    }
+
+    /// "lattice" or "seed": how the particle mass follows from the spacing.
+    #[getter]
+    fn particle_mass(&self) -> &'static str {
+        with!(&self.world, w => w.params().particle_mass.name())
     }
 
     /// "fixed" or "adaptive".
