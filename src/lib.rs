@@ -5,8 +5,8 @@
 //! thing, in layer order (a module imports only from modules above it; `tests/layers.rs`
 //! enforces it): [`real`], [`aabb`], [`error`]; [`kernel`]; [`neighbors`]; [`particles`];
 //! [`params`]; [`eos`]; [`sph`]; [`boundary`]; [`solver`]; [`timestep`]; [`preflight`],
-//! [`diagnostics`]; [`world`]; [`sampling`]. The optional `python` feature adds the pyo3
-//! bindings (module `sloshy._core`), which hold no physics.
+//! [`diagnostics`], [`probes`]; [`world`]; [`sampling`]. The optional `python` feature adds the
+//! pyo3 bindings (module `sloshy._core`), which hold no physics.
 
 pub mod aabb;
 pub mod boundary;
@@ -18,6 +18,7 @@ pub mod neighbors;
 pub mod params;
 pub mod particles;
 pub mod preflight;
+pub mod probes;
 pub mod real;
 pub mod sampling;
 pub mod solver;
@@ -38,6 +39,7 @@ pub use params::{
     WallModel, WallSlip,
 };
 pub use preflight::Finding;
+pub use probes::Field;
 pub use real::Real;
 pub use solver::SolverStats;
 pub use timestep::{Condition, StepLimits};

@@ -13,6 +13,7 @@ use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::{positive, Choice, Params, PreflightMode, TimeStep, WallSlip};
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES};
 use crate::preflight::{self, Checks, Finding};
+use crate::probes::{self, Field, Probe};
 use crate::real::{vec_from, vec_to, Real, Vector};
 use crate::solver::{Methods, Phase, SolverStats};
 use crate::sph::{self, Fault, Shifting};
@@ -967,6 +968,31 @@ impl<T: Real, K: Kernel> World<T, K> {
     pub fn boundary_pressures(&mut self) -> Vec<f64> {
         self.refresh();
         self.walls.pressures()
+    }
+
+    /// The fluid's `fields` at `points` (global coordinates, anywhere), as Shepard-normalised
+    /// kernel interpolants for the current positions (see [`probes`]): one vector per field, in
+    /// the order of `fields`, with one value per point (velocity: x and y of each point in
+    /// turn); NaN where no fluid particle is strictly within the support radius. A non-finite
+    /// point is rejected and nothing is computed.
+    pub fn sample(
+        &mut self,
+        points: &[[f64; 2]],
+        fields: &[Field],
+    ) -> Result<Vec<Vec<f64>>, SphError> {
+        self.check_points("points", points, true, false)?;
+        self.refresh();
+        let local: Vec<T::V> = points
+            .iter()
+            .map(|&p| wrap::<T>(self.local(p), &self.periods))
+            .collect();
+        let probe = Probe {
+            kernel: &self.kernel,
+            mass: self.mass,
+            fluid: &self.fluid,
+            grid: &self.grid,
+        };
+        Ok(probes::sample(&probe, &local, fields))
     }
 
     /// All ordered pairs (i, j), i != j, of fluid particles closer than the support radius,

@@ -27,7 +27,7 @@ const LAYERS: &[&[&str]] = &[
     &["boundary"],
     &["solver"],
     &["timestep"],
-    &["preflight", "diagnostics"],
+    &["preflight", "diagnostics", "probes"],
     &["world"],
     &["python"],
 ];
