@@ -2,6 +2,7 @@
 ``mypy.stubtest``)."""
 
 import os
+from collections.abc import Sequence
 from typing import Any, Literal, final
 
 import numpy as np
@@ -99,6 +100,25 @@ class SphWorld:
     def set_boundary_velocity(
         self, velocity: npt.ArrayLike, indices: npt.ArrayLike | None = None
     ) -> None: ...
+    def sample(
+        self,
+        points: npt.ArrayLike,
+        fields: str | Sequence[str] = ("pressure", "velocity", "density"),
+    ) -> dict[str, npt.NDArray[np.float64]]:
+        """The fluid's fields at ``points`` ((P, 2) array-like, anywhere) for the current
+        positions, as Shepard-normalised kernel interpolants over the fluid particles with the
+        world's kernel W:
+
+            f(x) = sum_j V_j f_j W(x - x_j) / sum_j V_j W(x - x_j),   V_j = m_j / rho_j.
+
+        Returns a dict from each name in ``fields`` ("pressure", "velocity", "density"; one
+        name or a sequence) to a float64 array: (P,) for pressure and density, (P, 2) for
+        velocity. Walls do not enter. A constant field is reproduced exactly wherever the
+        interpolant is defined; a point with no fluid particle strictly within the support
+        radius (``support_radius``) gets NaN in every field. Periodic axes use the nearest
+        image. Values are bitwise the same for any thread count. Non-finite points, a wrong
+        shape or an unknown field name raise ValueError or TypeError naming the argument
+        ("points: ...", "fields: ..."), and nothing changes."""
     def step(self, n: int = 1) -> None: ...
     def step_until(self, time: float) -> int: ...
     def check(self) -> list[tuple[str, str]]: ...

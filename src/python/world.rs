@@ -10,6 +10,7 @@ use super::errors::{guarded, preflight_error, preflight_warnings, to_py_err};
 use crate::error::SphError;
 use crate::kernel::{self, for_each_kernel};
 use crate::params::{Choice, KernelKind, Params, Precision, PreflightMode};
+use crate::probes::{parse_fields, Field};
 use crate::real::Real;
 use crate::timestep::{Condition, RECOMMENDED};
 use crate::world::{Progress, World};
@@ -673,6 +674,46 @@ impl SphWorld {
     fn boundary_pressures<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.run(py, |world| with!(world, w => w.boundary_pressures()))?;
         Ok(v.into_pyarray(py))
+    }
+
+    /// The fluid's fields at `points` ((P, 2) array-like, anywhere), as Shepard-normalised
+    /// kernel interpolants over the fluid particles for the current positions: a dict from
+    /// each name in `fields` ("pressure", "velocity", "density"; one name or a sequence) to a
+    /// float64 array, (P,) for the scalars and (P, 2) for the velocity. NaN where no fluid
+    /// particle is strictly within the support radius. Rejected input raises ValueError or
+    /// TypeError naming the argument and changes nothing.
+    #[pyo3(signature = (points, fields=None), text_signature = "(self, points, fields=('pressure', 'velocity', 'density'))")]
+    fn sample<'py>(
+        &mut self,
+        py: Python<'py>,
+        points: &Bound<'py, PyAny>,
+        fields: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let names: Vec<String> = match fields {
+            None => Field::ALL.iter().map(|f| f.name().to_string()).collect(),
+            Some(f) if f.is_instance_of::<pyo3::types::PyString>() => vec![f.extract()?],
+            Some(f) => f
+                .try_iter()
+                .and_then(|it| it.map(|n| n.and_then(|n| n.extract::<String>())).collect())
+                .map_err(|_| {
+                    PyTypeError::new_err("fields: must be a field name or a sequence of them (str)")
+                })?,
+        };
+        let fields = parse_fields(&names).map_err(|e| to_py_err(py, e))?;
+        let pts = points_arg(py, "points", points)?;
+        let values = self
+            .run(py, |world| with!(world, w => w.sample(&pts, &fields)))?
+            .map_err(|e| to_py_err(py, e))?;
+        let d = PyDict::new(py);
+        for (field, v) in fields.iter().zip(values) {
+            if field.components() == 2 {
+                let rows = v.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+                d.set_item(field.name(), array2(py, rows))?;
+            } else {
+                d.set_item(field.name(), v.into_pyarray(py))?;
+            }
+        }
+        Ok(d)
     }
 
     /// Number of fluid particles.
