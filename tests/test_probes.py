@@ -1,8 +1,10 @@
-"""Field probes: SphWorld.sample (Shepard-normalised kernel interpolants over the fluid)."""
+"""Field probes: SphWorld.sample (Shepard-normalised kernel interpolants over the fluid) and
+the [[probe]] entries of scene files."""
 
 from __future__ import annotations
 
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -246,7 +248,7 @@ def test_results_are_bitwise_equal_for_1_and_2_threads():
 def test_sample_returns_the_asked_fields_with_their_shapes():
     w, _ = lattice_world(size=(3.0, 3.0))
     got = w.sample([[1.0, 1.0], [2.0, 1.5], [1.2, 2.2]])
-    assert list(got) == list(FIELDS)
+    assert list(got) == list(FIELDS) == list(scenes.PROBE_FIELDS)
     assert got["pressure"].shape == got["density"].shape == (3,)
     assert got["velocity"].shape == (3, 2)
     assert all(v.dtype == np.float64 for v in got.values())
@@ -290,3 +292,82 @@ def test_f32_rejects_points_it_cannot_hold():
     w, _ = lattice_world(size=(3.0, 3.0), precision="f32")
     with pytest.raises(ValueError, match=r"^points: row 0 is not finite in precision f32"):
         w.sample([[1e39, 0.0]])
+
+
+# --------------------------------------------------------------------------- scene files
+
+
+PROBE_SCENE = """
+[world]
+h = 0.5
+domain = [0, 0, 6, 5]
+
+[[box]]
+lower = [0, 0]
+size = [6, 5]
+
+[[fluid]]
+lower = [1, 1]
+size = [2, 2]
+
+[[probe]]
+name = "a"
+points = [[1.5, 1.5], [5.5, 4.5]]
+fields = ["pressure"]
+
+[[probe]]
+line = {start = [1, 1.25], end = [3, 1.25], n = 3}
+"""
+
+
+def test_scene_probes_come_back_in_the_run_options():
+    w, run = scenes.build(tomllib.loads(PROBE_SCENE))
+    assert run == {
+        "probes": [
+            {"name": "a", "points": [[1.5, 1.5], [5.5, 4.5]], "fields": ["pressure"]},
+            {
+                "name": "probe1",
+                "points": [[1.0, 1.25], [2.0, 1.25], [3.0, 1.25]],
+                "fields": list(FIELDS),
+            },
+        ]
+    }
+    assert w.n_fluid == 16
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (('name = "a"', 'name = "a"\ncolour = 1'), r"s\.toml:16: probe\[0\]\.colour: unknown key"),
+        (
+            ("points = [[1.5, 1.5], [5.5, 4.5]]", "points = []"),
+            r"s\.toml:16: probe\[0\]\.points: must be a list",
+        ),
+        (
+            ("points = [[1.5, 1.5], [5.5, 4.5]]", "points = [[1.5, nan]]"),
+            r"s\.toml:16: probe\[0\]\.points: row 0 is not finite",
+        ),
+        (
+            ('fields = ["pressure"]', 'fields = ["vorticity"]'),
+            r's\.toml:17: probe\[0\]\.fields: must be "pressure", "velocity" or "density"',
+        ),
+        (('fields = ["pressure"]', "fields = []"), r"s\.toml:17: probe\[0\]\.fields: must name"),
+        (("n = 3", "n = 1"), r"s\.toml:20: probe\[1\]\.line\.n: must be an integer >= 2"),
+        (("start = [1, 1.25]", "start = [1]"), r"s\.toml:20: probe\[1\]\.line\.start: must be two"),
+        (("n = 3}", "n = 3, m = 2}"), r"s\.toml:20: probe\[1\]\.line\.m: unknown key"),
+        (("line = {", 'name = "a"\nline = {'), r"s\.toml:20: probe\[1\]\.name: 'a' is already"),
+        (
+            ("line = {", "points = [[1, 1]]\nline = {"),
+            r"s\.toml:19: probe\[1\]: give points or line, not both",
+        ),
+        (
+            ("points = [[1.5, 1.5], [5.5, 4.5]]\n", ""),
+            r"s\.toml:14: probe\[0\]: missing points or line",
+        ),
+    ],
+)
+def test_probe_errors_name_the_file_line_and_key(tmp_path, change, message):
+    p = tmp_path / "s.toml"
+    p.write_text(PROBE_SCENE.replace(*change, 1))
+    with pytest.raises(scenes.SceneError, match=message):
+        scenes.load(p)

@@ -19,6 +19,7 @@ from ._core import SphWorld, sample_box_walls, sample_lattice, sample_polygon, s
 
 __all__ = [
     "BUILTIN",
+    "PROBE_FIELDS",
     "SceneError",
     "build",
     "dam_break",
@@ -152,6 +153,7 @@ SECTIONS = {
     "box": "tank walls lining a box: lower, size, layers, velocity, moving",
     "wall": "walls along a polyline: points, layers, velocity, moving",
     "polygon": "solid obstacles: points, layers (omit to fill), velocity, moving",
+    "probe": "field probes (probes.csv of `sloshy run`): points or line, name, fields",
 }
 _KEYS = {
     "run": {"until", "steps", "every", "format"},
@@ -159,7 +161,11 @@ _KEYS = {
     "box": {"lower", "size", "layers", "velocity", "moving"},
     "wall": {"points", "layers", "velocity", "moving"},
     "polygon": {"points", "layers", "velocity", "moving"},
+    "probe": {"points", "line", "name", "fields"},
 }
+_LINE_KEYS = {"start", "end", "n"}
+#: The fields a probe samples (SphWorld.sample's names), in the order of probes.csv's columns.
+PROBE_FIELDS = ("pressure", "velocity", "density")
 _REQUIRED = {
     "fluid": {"lower", "size"},
     "box": {"lower", "size"},
@@ -236,7 +242,9 @@ def _world_keys() -> set[str]:
 
 def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"):
     """A world from a scene description (the same names as a scene file's sections), and the
-    run options of its [run] section. `source` (the TOML text) lets errors name lines.
+    run options of its [run] section. `source` (the TOML text) lets errors name lines. A scene
+    with [[probe]] entries also returns them in the run options, as ``run["probes"]``: a list
+    of {"name", "points" (a list of [x, y]), "fields"} that `sloshy run` samples every frame.
 
         world, run = sloshy.scenes.build({
             "world": {"h": 0.5, "domain": [0, 0, 20, 12]},
@@ -337,7 +345,98 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
                 else:
                     detail = f"{key}: {msg}"
                 raise SceneError(f"{where.where(section, i, key)}{label}.{detail}") from None
+    probes = _probes(spec.get("probe", []), world, where)
+    if probes:
+        run["probes"] = probes
     return world, run
+
+
+def _line(value: Any) -> np.ndarray:
+    """The points of a probe's `line = {start = [x, y], end = [x, y], n = N}`: N >= 2 evenly
+    spaced from start to end, both included. Errors start with the key they are about
+    ("line: ...", "line.n: ...")."""
+    if not isinstance(value, dict):
+        raise TypeError("line: must be a table {start = [x, y], end = [x, y], n = N}")
+    for key in value:
+        if key not in _LINE_KEYS:
+            raise TypeError(f"line.{key}: unknown key; known: {', '.join(sorted(_LINE_KEYS))}")
+    missing = _LINE_KEYS - set(value)
+    if missing:
+        raise TypeError(f"line: missing {', '.join(sorted(missing))}")
+    ends = []
+    for key in ("start", "end"):
+        try:
+            ends.append(_pair(value[key], key))
+        except TypeError as e:
+            raise TypeError(f"line.{key}: {e}") from None
+    n = value["n"]
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise TypeError(f"line.n: must be an integer >= 2, got {n!r}")
+    return np.linspace(ends[0], ends[1], n)
+
+
+def _probes(entries: Any, world: SphWorld, where: _Locator) -> list[dict[str, Any]]:
+    """The [[probe]] entries as {"name", "points" ([x, y] lists), "fields" (in the order of
+    PROBE_FIELDS)}, each checked by sampling it once (so that a point the world's precision
+    cannot hold or an unknown field fails here, not in the middle of a run)."""
+    if isinstance(entries, dict):
+        entries = [entries]
+    out: list[dict[str, Any]] = []
+    names: dict[str, int] = {}
+    for i, entry in enumerate(entries):
+        label = f"probe[{i}]"
+        if not isinstance(entry, dict):
+            raise SceneError(f"{where.where('probe', i, None)}{label}: must be a table")
+        for key in entry:
+            if key not in _KEYS["probe"]:
+                raise SceneError(
+                    f"{where.where('probe', i, key)}{label}.{key}: unknown key; "
+                    f"known: {', '.join(sorted(_KEYS['probe']))}"
+                )
+        given = [k for k in ("points", "line") if k in entry]
+        if len(given) != 1:
+            what = "missing points or line" if not given else "give points or line, not both"
+            raise SceneError(f"{where.where('probe', i, None)}{label}: {what}")
+        key: str | None = given[0]
+        try:
+            points = _points(entry["points"], 1) if key == "points" else _line(entry["line"])
+            key = "name"
+            name = entry.get("name", f"probe{i}")
+            if not isinstance(name, str) or not name:
+                raise TypeError(f"must be a non-empty string, got {name!r}")
+            if name in names:
+                raise ValueError(f"{name!r} is already the name of probe[{names[name]}]")
+            key = "fields"
+            fields = entry.get("fields", list(PROBE_FIELDS))
+            if isinstance(fields, str):
+                fields = [fields]
+            if isinstance(fields, list | tuple) and not fields:
+                raise TypeError("must name at least one field")
+            key = None
+            world.sample(points, fields)  # the world's own checks, naming points or fields
+        except (TypeError, ValueError) as e:
+            msg = str(e)
+            if key is None:  # the world's error names its argument (points or fields)
+                key = msg.split(":")[0]
+                if key == "points" and "line" in entry:
+                    key, msg = "line", "line" + msg[len("points") :]
+                detail = msg
+            elif key == "line":  # _line's errors name the key themselves
+                detail = msg
+            else:
+                detail = f"{key}: {msg}"
+            raise SceneError(
+                f"{where.where('probe', i, key if key in entry else None)}{label}.{detail}"
+            ) from None
+        names[name] = i
+        out.append(
+            {
+                "name": name,
+                "points": points.tolist(),
+                "fields": [f for f in PROBE_FIELDS if f in fields],
+            }
+        )
+    return out
 
 
 def load(path: str | Path):
