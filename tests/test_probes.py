@@ -1,8 +1,9 @@
-"""Field probes: SphWorld.sample (Shepard-normalised kernel interpolants over the fluid) and
-the [[probe]] entries of scene files."""
+"""Field probes: SphWorld.sample (Shepard-normalised kernel interpolants over the fluid), the
+[[probe]] entries of scene files and the probes.csv that `sloshy run` writes."""
 
 from __future__ import annotations
 
+import csv
 import math
 import tomllib
 
@@ -12,6 +13,7 @@ import pytest
 import sloshy
 from conftest import assert_same_state, snapshot
 from sloshy import scenes
+from sloshy.cli import main
 
 FIELDS = ("pressure", "velocity", "density")
 
@@ -371,3 +373,49 @@ def test_probe_errors_name_the_file_line_and_key(tmp_path, change, message):
     p.write_text(PROBE_SCENE.replace(*change, 1))
     with pytest.raises(scenes.SceneError, match=message):
         scenes.load(p)
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_run_writes_probes_csv_replaces_and_resumes_it(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(PROBE_SCENE)
+    out = tmp_path / "o"
+    args = ["run", str(scene), "--steps", "4", "--every", "2", "--format", "npz", "--no-render"]
+    assert main([*args, "--out", str(out)]) == 0
+    path = out / "probes.csv"
+    with open(path, newline="") as f:
+        header = next(csv.reader(f))
+    assert header == ["time", "step", "probe", "index", "x", "y", "pressure", "velocity_x",
+                      "velocity_y", "density"]  # fmt: skip
+    rows = _rows(path)
+    # frames at steps 0, 2, 4; per frame probe "a" (2 points) then probe1 (3 points)
+    assert [int(r["step"]) for r in rows] == [s for s in (0, 2, 4) for _ in range(5)]
+    assert [(r["probe"], int(r["index"])) for r in rows[:5]] == [
+        ("a", 0), ("a", 1), ("probe1", 0), ("probe1", 1), ("probe1", 2)
+    ]  # fmt: skip
+    assert [float(r["x"]) for r in rows[2:5]] == [1.0, 2.0, 3.0]
+    # probe "a" samples pressure only; its second point has no fluid near it
+    assert all(r["velocity_x"] == r["density"] == "" for r in rows if r["probe"] == "a")
+    assert rows[1]["pressure"] == "nan" and rows[0]["pressure"] not in ("", "nan")
+    # the last frame's values are the world's, written to round-trip
+    w = sloshy.SphWorld.load(out / "checkpoint.npz")
+    last = rows[-5:]
+    want = w.sample([[1.0, 1.25], [2.0, 1.25], [3.0, 1.25]])
+    assert [float(r["density"]) for r in last[2:]] == want["density"].tolist()
+    assert [float(r["velocity_y"]) for r in last[2:]] == want["velocity"][:, 1].tolist()
+    assert float(last[0]["pressure"]) == w.sample([[1.5, 1.5]], "pressure")["pressure"][0]
+    assert float(last[0]["time"]) == w.time and int(last[0]["step"]) == w.steps == 4
+    # --resume appends the following frames
+    assert main(["run", "--resume", str(out / "checkpoint.npz"), "--steps", "2",
+                 "--no-render"]) == 0  # fmt: skip
+    assert [int(r["step"]) for r in _rows(path)] == [s for s in (0, 2, 4, 6) for _ in range(5)]
+    # a new run in the same folder replaces the file; one without probes removes it
+    assert main([*args, "--out", str(out)]) == 0
+    assert len(_rows(path)) == 15
+    scene.write_text(PROBE_SCENE.split("[[probe]]")[0])
+    assert main([*args, "--out", str(out)]) == 0
+    assert not path.exists()

@@ -12,6 +12,8 @@ sloshy info                               # prints one to start a scene file fro
 from __future__ import annotations
 
 import argparse
+import csv
+import io as textio
 import json
 import math
 import os
@@ -22,8 +24,93 @@ from pathlib import Path
 
 from . import DivergenceError, SphWorld, __version__, io, scenes
 
-#: What `sloshy run` records in its output folder for `--resume`: scene, format, every, until.
+#: What `sloshy run` records in its output folder for `--resume`: scene, format, every, until
+#: (and the scene's probes).
 RUN_INFO = "run.json"
+#: The probe samples of a run whose scene has [[probe]] entries.
+PROBES_CSV = "probes.csv"
+#: The columns of each probe field in probes.csv.
+_PROBE_COLUMNS = {
+    "pressure": ["pressure"],
+    "velocity": ["velocity_x", "velocity_y"],
+    "density": ["density"],
+}
+
+
+class _ProbeCsv:
+    """probes.csv: one row per probe point per written frame, with columns time, step, probe
+    (its name), index (of the point in the probe), x, y, then pressure, velocity_x, velocity_y,
+    density (those that some probe samples). A cell is empty where its probe does not sample
+    that field, and "nan" where the point has no fluid particle within the support radius.
+    Numbers are written to round-trip (repr). Each frame's rows are written at once and
+    flushed, so an interrupted run keeps every complete frame. A new run replaces the file;
+    a resumed one continues it, dropping rows later than the step it resumes from."""
+
+    def __init__(self, out: Path, probes: list[dict], append: bool, after_step: int):
+        self.path = out / PROBES_CSV
+        self.probes = probes
+        wanted = {f for p in probes for f in p["fields"]}
+        self.fields = [f for f in scenes.PROBE_FIELDS if f in wanted]
+        header = ["time", "step", "probe", "index", "x", "y"]
+        self.columns = header + [c for f in self.fields for c in _PROBE_COLUMNS[f]]
+        #: the step of the last frame in the file, or None
+        self.last_step: int | None = None
+        kept: list[list[str]] = []
+        if append and self.path.exists():
+            text = self.path.read_text()
+            text = text[: text.rfind("\n") + 1]  # a line cut off by a crash is dropped
+            rows = list(csv.reader(textio.StringIO(text)))
+            if rows and rows[0] == self.columns:
+                for r in rows[1:]:
+                    if len(r) == len(self.columns) and r[1].isdigit() and int(r[1]) <= after_step:
+                        kept.append(r)
+            self.last_step = int(kept[-1][1]) if kept else None
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows([self.columns, *kept])
+        os.replace(tmp, self.path)
+        self.file = open(self.path, "a", newline="")  # closed by close()
+
+    def write(self, world: SphWorld) -> None:
+        """The rows of every probe for the world's current state, written and flushed."""
+        buf = textio.StringIO()
+        w = csv.writer(buf)
+        stamp = [repr(float(world.time)), str(world.steps)]
+        for probe in self.probes:
+            sampled = world.sample(probe["points"], probe["fields"])
+            values = {k: v.tolist() for k, v in sampled.items()}
+            for k, (x, y) in enumerate(probe["points"]):
+                row = [*stamp, probe["name"], str(k), repr(float(x)), repr(float(y))]
+                for f in self.fields:
+                    if f not in values:
+                        row += [""] * len(_PROBE_COLUMNS[f])
+                    elif f == "velocity":
+                        row += [repr(c) for c in values[f][k]]
+                    else:
+                        row.append(repr(values[f][k]))
+                w.writerow(row)
+        self.file.write(buf.getvalue())
+        self.file.flush()
+        self.last_step = world.steps
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def _probe_csv(out: Path, info: dict, append: bool, world: SphWorld) -> _ProbeCsv | None:
+    """The probes.csv writer of a run with probes; None without (a new run then removes the
+    probes.csv of an earlier run in the folder, as it replaces its frames)."""
+    probes = info.get("probes")
+    if not probes:
+        if not append:
+            (out / PROBES_CSV).unlink(missing_ok=True)
+        return None
+    return _ProbeCsv(out, probes, append, world.steps)
+
+
+def _probe_info(run: dict) -> dict:
+    """The scene's probes, for run.json (so that --resume samples them too)."""
+    return {"probes": run["probes"]} if run.get("probes") else {}
 
 
 def _progress(
@@ -78,7 +165,9 @@ def _load_scene(args) -> tuple[SphWorld, dict, str]:
     return world, run, path.stem
 
 
-def _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason) -> int:
+def _finish(
+    args, world, writer, out, fmt, start, steps0, t_end, status, reason, probes=None
+) -> int:
     """The summary, checkpoint and animation of a run (fixed or adaptive dt)."""
     steps_run = world.steps - steps0
     _progress(world, t_end, start, steps_run, done=True)
@@ -93,6 +182,11 @@ def _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
         f"checkpoint      {checkpoint} (sloshy run --resume {checkpoint} --until T)",
         f"max density error {100 * world.max_density_error():.2f} %",
     ]
+    if probes is not None:
+        n = sum(len(p["points"]) for p in probes.probes)
+        summary.insert(
+            3, f"probes          {probes.path} ({len(probes.probes)} probes, {n} points)"
+        )
     if status == 0 and not args.no_render and len(writer.frames) > 1:
         from .render import render
 
@@ -107,6 +201,7 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
     current state unless already there or off the cadence, then a frame after each advance()
     until finished(); Ctrl-C and a divergence end it with the output complete so far."""
     writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
+    probes = _probe_csv(out, info, bool(args.resume), world)
     (out / RUN_INFO).write_text(json.dumps({"scene": name, "format": fmt, **info}) + "\n")
     start = time.perf_counter()
     status, reason = 0, "done"
@@ -115,9 +210,16 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
         last = writer.last
         if last is None or (last[1] != world.steps and on_cadence):
             writer.write(world)
+        # the same rule for the probes (their file may lag the frames by one after a crash)
+        if probes is not None and (
+            probes.last_step is None or (probes.last_step != world.steps and on_cadence)
+        ):
+            probes.write(world)
         while not finished():
             advance()
             writer.write(world)
+            if probes is not None:
+                probes.write(world)
             _progress(world, t_end, start, world.steps - steps0)
     except KeyboardInterrupt:
         status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
@@ -125,7 +227,9 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
         status, reason = 1, f"diverged: {e}"
     finally:
         writer.close()
-    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason)
+        if probes is not None:
+            probes.close()
+    return _finish(args, world, writer, out, fmt, start, steps0, t_end, status, reason, probes)
 
 
 def _run_adaptive(args, world, run, name, out, fmt) -> int:
@@ -156,7 +260,7 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
         world.step_until(min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end))
 
     on_grid = abs(world.time / frame_time - round(world.time / frame_time)) < 1e-9
-    info = {"frame_time": frame_time, "until": t_end}
+    info = {"frame_time": frame_time, "until": t_end, **_probe_info(run)}
     return _drive(
         args, world, name, out, fmt, info, t_end, on_grid, advance,
         lambda: world.time >= t_end - eps,
@@ -214,7 +318,7 @@ def cmd_run(args) -> int:
         # end
         world.step(min((world.steps // every + 1) * every, end_step) - world.steps)
 
-    info = {"every": every, "until": t_end}
+    info = {"every": every, "until": t_end, **_probe_info(run)}
     return _drive(
         args, world, name, out, fmt, info, t_end, world.steps % every == 0, advance,
         lambda: world.steps >= end_step,
