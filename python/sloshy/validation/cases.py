@@ -160,20 +160,6 @@ def _grid(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     return np.stack([x.ravel(), y.ravel()], axis=1)
 
 
-def cubic_spline(r: np.ndarray, h: float) -> np.ndarray:
-    """The 2D cubic spline W(r, h) (the solver's kernel), for interpolation."""
-    q = r / h
-    w = np.where(q < 1.0, 1.0 - 1.5 * q**2 + 0.75 * q**3, 0.25 * np.clip(2.0 - q, 0.0, None) ** 3)
-    return 10.0 / (7.0 * math.pi * h * h) * w
-
-
-def interpolate(x: np.ndarray, values: np.ndarray, points: np.ndarray, h: float) -> np.ndarray:
-    """Shepard (normalised SPH) interpolation of particle `values` at `points`."""
-    r = np.linalg.norm(points[:, None, :] - x[None, :, :], axis=-1)
-    w = cubic_spline(r, h)
-    return (w @ values) / np.maximum(w.sum(axis=1), 1e-300)[:, None]
-
-
 def _channel(resolution: int, nu: float, c0: float, **params: Any):
     """A periodic channel between walls at y = 0 and y = 1 (the wall faces), at rest."""
     n = resolution
@@ -500,7 +486,7 @@ CAVITY_T_END = {100: 20.0, 400: 40.0}
 def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
     """Lid-driven square cavity (side 1, lid speed 1 in +x at y = 1, nu = 1/Re), run to
     t = 20 (Re = 100) or 40 (Re = 400), against Ghia, Ghia & Shin (1982): u along x = 0.5 and
-    v along y = 0.5, interpolated from the particles (Shepard).
+    v along y = 0.5, interpolated from the fluid particles (Shepard: SphWorld.sample).
 
     Error: RMS of (velocity - Ghia) over the interior table points (the corners and the
     misprinted Re = 400 point left out). Tolerance: the lid's corners are singular, WCSPH with
@@ -544,9 +530,12 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
     u_ref, v_ref = ref["u"], ref["v"]
     pu = np.stack([np.full(len(u_ref), 0.5), u_ref[:, 0]], axis=1)
     pv = np.stack([v_ref[:, 0], np.full(len(v_ref), 0.5)], axis=1)
-    x, vel = world.positions, world.velocities
-    u_sim = interpolate(x, vel, pu, h)[:, 0]
-    v_sim = interpolate(x, vel, pv, h)[:, 1]
+
+    def velocity(points: np.ndarray) -> np.ndarray:
+        return world.sample(points, "velocity")["velocity"]
+
+    u_sim = velocity(pu)[:, 0]
+    v_sim = velocity(pv)[:, 1]
     keep_u = (u_ref[:, 0] > 0) & (u_ref[:, 0] < 1)
     keep_v = (v_ref[:, 0] > 0) & (v_ref[:, 0] < 1)
     if reynolds == 400:
@@ -572,8 +561,8 @@ def cavity(reynolds: int = 100, resolution: int = 30) -> CaseResult:
             "u_ref": u_ref,
             "v_ref": v_ref,
             "line": line,
-            "u_line": interpolate(x, vel, np.stack([np.full(101, 0.5), line], 1), h)[:, 0],
-            "v_line": interpolate(x, vel, np.stack([line, np.full(101, 0.5)], 1), h)[:, 1],
+            "u_line": velocity(np.stack([np.full(101, 0.5), line], 1))[:, 0],
+            "v_line": velocity(np.stack([line, np.full(101, 0.5)], 1))[:, 1],
         },
     )
 
