@@ -63,6 +63,15 @@ pub fn check<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
     if !out.iter().any(|f| f.code == "fluid_in_wall") {
         out.extend(fluid_inside_walls(c));
     }
+    out.extend(check_dt(c));
+    out
+}
+
+/// The time-step checks alone: a fixed dt (or an adaptive dt_safety) above the solver's
+/// stability limit. What a dt change re-runs in a world that has already stepped, whose
+/// particles (a splash, say) the start-up placement checks no longer apply to.
+pub fn check_dt<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
+    let mut out = Vec::new();
     if c.params.time_step == TimeStep::Adaptive {
         let coef = c.coefficients;
         let over: Vec<&str> = [Condition::Acoustic, Condition::Viscous, Condition::Force]

@@ -57,13 +57,25 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     method: Methods<T>,
     /// Grid, densities and pressures match the current positions.
     fresh: bool,
-    /// The pre-flight checks ran (or were not wanted) since the last change.
-    checked: bool,
+    /// The pre-flight checks due before the next step.
+    due: Due,
     steps: u64,
     time: f64,
     /// Round-off lost from `time` so far (Kahan summation), so that 2000 steps of 5e-4 are
     /// t = 1 and not 0.9999999999999453.
     time_carry: f64,
+}
+
+/// Which pre-flight checks are due before the next step (ordered: a later one includes the
+/// earlier).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Due {
+    /// None: they ran (or were not wanted) since the last change.
+    Nothing,
+    /// The time-step checks only: dt changed in a run in progress.
+    TimeStep,
+    /// All of them: particles added, or dt set before the first step.
+    All,
 }
 
 /// How far [`World::step_until_paused`] got.
@@ -176,7 +188,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             walls,
             periods,
             fresh: false,
-            checked: false,
+            due: Due::All,
             steps: 0,
             time: 0.0,
             time_carry: 0.0,
@@ -367,7 +379,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.time = time;
         self.time_carry = carry;
         if steps > 0 {
-            self.checked = true;
+            self.due = Due::Nothing;
         }
         Ok(())
     }
@@ -693,7 +705,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// checks are due again.
     fn changed(&mut self) {
         self.fresh = false;
-        self.checked = false;
+        self.due = Due::All;
     }
 
     /// The box within which the fluid can have wall neighbours: its bounding box grown by the
@@ -757,10 +769,15 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Pre-flight checks of the current state (see [`preflight::check`]). Empty when all is
     /// well.
     pub fn preflight(&mut self) -> Vec<Finding> {
+        self.run_checks(preflight::check)
+    }
+
+    /// Runs `check` (all pre-flight checks, or the time-step ones) on the current state.
+    fn run_checks(&mut self, check: fn(&Checks<'_, T, K>) -> Vec<Finding>) -> Vec<Finding> {
         self.refresh();
         let limits = (self.params.time_step == TimeStep::Fixed && !self.fluid.is_empty())
             .then(|| self.step_limits());
-        preflight::check(&Checks {
+        check(&Checks {
             params: &self.params,
             kernel: &self.kernel,
             mass: self.mass,
@@ -774,15 +791,20 @@ impl<T: Real, K: Kernel> World<T, K> {
     }
 
     /// The pre-flight findings due before the next step: the checks run once after each change
-    /// unless `params.preflight` is off. With "warn" they then count as done (the caller
-    /// reports them); with "error" they stay due until the problem is gone.
+    /// unless `params.preflight` is off (after a dt change in a run in progress, the time-step
+    /// checks only). With "warn" they then count as done (the caller reports them); with
+    /// "error" they stay due until the problem is gone.
     pub fn preflight_due(&mut self) -> Vec<Finding> {
-        if self.checked || self.params.preflight == PreflightMode::Off {
+        if self.params.preflight == PreflightMode::Off {
             return Vec::new();
         }
-        let found = self.preflight();
+        let found = match self.due {
+            Due::Nothing => return Vec::new(),
+            Due::TimeStep => self.run_checks(preflight::check_dt),
+            Due::All => self.preflight(),
+        };
         if found.is_empty() || self.params.preflight == PreflightMode::Warn {
-            self.checked = true;
+            self.due = Due::Nothing;
         }
         found
     }
@@ -790,7 +812,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Marks the pre-flight checks as done until the next change (for a caller that ran
     /// [`World::preflight`] itself).
     pub fn skip_preflight(&mut self) {
-        self.checked = true;
+        self.due = Due::Nothing;
     }
 
     /// A description of the world: solver, kernel, precision, the phases that run and those
@@ -876,8 +898,9 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.dt_now
     }
 
-    /// Changes the time step for the following steps (the pre-flight checks run again before
-    /// the next step).
+    /// Changes the time step for the following steps. The pre-flight checks run again before
+    /// the next step: all of them before the first step, the time-step checks only in a run
+    /// in progress (the placement checks are for a scene's start).
     pub fn set_dt(&mut self, dt: f64) -> Result<(), SphError> {
         positive("dt", dt)?;
         let t = T::from_f64(dt);
@@ -890,7 +913,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.params.dt = dt;
         self.dt = t;
         self.dt_now = dt;
-        self.checked = false;
+        let due = if self.steps > 0 {
+            Due::TimeStep
+        } else {
+            Due::All
+        };
+        self.due = self.due.max(due);
         Ok(())
     }
 
@@ -1343,5 +1371,35 @@ mod tests {
                 ..
             })
         ));
+    }
+
+    #[test]
+    fn a_dt_change_in_a_run_in_progress_rechecks_the_time_step_only() {
+        let params = Params {
+            preflight: PreflightMode::Error,
+            ..no_gravity()
+        };
+        let mut w = World::<f64>::new(params).unwrap();
+        // two coincident particles: the placement checks fail
+        w.add_fluid(&[[0.0, 0.0], [0.0, 0.0], [0.5, 0.0]], None)
+            .unwrap();
+        let codes = |found: Vec<Finding>| found.iter().map(|f| f.code).collect::<Vec<_>>();
+        assert_eq!(codes(w.preflight_due()), ["coincident_particles"]);
+        // before the first step a dt change is a change of the scene: all checks again
+        w.set_dt(1e-4).unwrap();
+        assert_eq!(codes(w.preflight_due()), ["coincident_particles"]);
+        // in a run in progress the placement checks are done; a dt change rechecks dt only
+        w.set_clock(10, 1e-3, 0.0).unwrap();
+        assert!(w.preflight_due().is_empty());
+        w.set_dt(2e-4).unwrap();
+        assert!(w.preflight_due().is_empty());
+        w.set_dt(1.0).unwrap();
+        assert_eq!(codes(w.preflight_due()), ["dt_above_limit"]);
+        assert_eq!(codes(w.preflight_due()), ["dt_above_limit"]); // due until fixed
+        w.set_dt(2e-4).unwrap();
+        assert!(w.preflight_due().is_empty());
+        // particles added mid-run are a change: all checks again
+        w.add_fluid(&[[3.0, 0.0]], None).unwrap();
+        assert_eq!(codes(w.preflight_due()), ["coincident_particles"]);
     }
 }

@@ -87,6 +87,33 @@ def test_step_counts_time_and_dt_can_change():
     assert w.steps == 20 and w.time == pytest.approx(10 * 5e-4 + 10 * 1e-3)
 
 
+def test_lowering_dt_in_a_run_in_progress_rechecks_only_the_time_step():
+    """The placement checks are for a scene's start: a run in progress whose particles have
+    come close (as a splash brings them) goes on after dt is lowered, even with
+    preflight="error"; a dt above the stability limit is still refused, and alone."""
+    w = sloshy.SphWorld(preflight="error", gravity=(0.0, 0.0), sound_speed=30.0)
+    w.add_fluid([[0.0, 0.0], [0.1, 0.0], [2.0, 0.0]])  # 0.2 dx apart: too close for a start
+    assert [code for code, _ in w.check()] == ["close_particles"]
+    with pytest.raises(sloshy.PreflightError):
+        w.step()
+    w.set_clock(100, 0.05)  # the same particles in a run in progress, as a checkpoint has them
+    w.step()
+    w.dt = 2.5e-4
+    w.step()
+    assert w.steps == 102
+    w.dt = 1.0  # far above the acoustic limit 0.5 / 30
+    with pytest.raises(sloshy.PreflightError) as e:
+        w.step()
+    assert [code for code, _ in e.value.findings] == ["dt_above_limit"]
+    assert w.steps == 102
+    # before the first step, a dt change re-runs every check
+    v = sloshy.SphWorld(preflight="error")
+    v.add_fluid([[0.0, 0.0], [0.1, 0.0]])
+    v.dt = 1e-4
+    with pytest.raises(sloshy.PreflightError, match="close"):
+        v.step()
+
+
 def test_diagnostics_match_their_definitions():
     w = sloshy.SphWorld(gravity=(0, 0), sound_speed=10.0)
     v = np.array([[1.0, 2.0], [-3.0, 0.5], [0.0, 0.0]])
