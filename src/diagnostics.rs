@@ -53,10 +53,10 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     line(format!(
         "kernel: {}, h = {}, support {} ({} h), spacing dx = {} ({} neighbours on the lattice)",
         K::NAME,
-        p.h,
-        support,
+        num(p.h),
+        num(support),
         K::SUPPORT,
-        dx,
+        num(dx),
         neighbours
     ));
     let on_off = |b: bool| if b { "on" } else { "off" };
@@ -71,20 +71,20 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         },
         r.method.density_phase(),
         r.method.pressure_phase(p),
-        g[0],
-        g[1],
+        num(g[0]),
+        num(g[1]),
         if p.ramp_time > 0.0 {
-            format!(" ramped over {}", p.ramp_time)
+            format!(" ramped over {}", num(p.ramp_time))
         } else {
             String::new()
         },
         if p.viscosity > 0.0 {
-            format!("nu = {} ({})", p.viscosity, p.viscosity_form.name())
+            format!("nu = {} ({})", num(p.viscosity), p.viscosity_form.name())
         } else {
             "off".to_string()
         },
         if p.particle_shifting > 0.0 {
-            format!("A = {}", p.particle_shifting)
+            format!("A = {}", num(p.particle_shifting))
         } else {
             "off".to_string()
         },
@@ -106,7 +106,13 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     line(format!(
         "domain: {}; periodic: x {}, y {}",
         match p.domain {
-            Some((lo, hi)) => format!("({}, {}) .. ({}, {})", lo[0], lo[1], hi[0], hi[1]),
+            Some((lo, hi)) => format!(
+                "({}, {}) .. ({}, {})",
+                num(lo[0]),
+                num(lo[1]),
+                num(hi[0]),
+                num(hi[1])
+            ),
             None => "unbounded".to_string(),
         },
         on_off(p.periodic[0]),
@@ -117,7 +123,9 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         TimeStep::Adaptive => format!(
             "time step: adaptive, {} x the smallest recommended limit, at most {:e} (last \
              step: {:e})",
-            p.dt_safety, p.dt, r.dt_now
+            num(p.dt_safety),
+            p.dt,
+            r.dt_now
         ),
     });
     let limits = r.limits;
@@ -155,6 +163,17 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         ));
     }
     out
+}
+
+/// `x` rounded to 12 significant digits, in the shortest form that reads back as that value:
+/// the round-off of a computed input (0.1 + 0.05 = 0.15000000000000002) is not printed, while
+/// any value a person would type stays as typed.
+fn num(x: f64) -> String {
+    if !x.is_finite() || x == 0.0 {
+        return format!("{x}");
+    }
+    let rounded: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    format!("{rounded}")
 }
 
 /// Kinetic energy of fluid of particle mass `mass` and velocities `v`, sum of m0 |v|^2 / 2,
@@ -231,4 +250,28 @@ fn chunked_sum<X: Copy + Sync>(a: &[X], f: impl Fn(X) -> [f64; 2] + Sync) -> [f6
     partial
         .iter()
         .fold([0.0, 0.0], |s, v| [s[0] + v[0], s[1] + v[1]])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn numbers_print_without_round_off() {
+        assert_eq!(format!("{}", -(0.1 + 0.05)), "-0.15000000000000002");
+        assert_eq!(num(-(0.1 + 0.05)), "-0.15");
+        assert_eq!(num(3.0 * 0.1), "0.3");
+        assert_eq!(num(1.0 / 3.0), "0.333333333333");
+        for (x, typed) in [
+            (0.5, "0.5"),
+            (-9.8, "-9.8"),
+            (48.0, "48"),
+            (0.0, "0"),
+            (1e-7, "0.0000001"),
+        ] {
+            assert_eq!(num(x), typed);
+        }
+        assert_eq!(num(123_456.789_012_49), "123456.789012");
+        assert_eq!(num(f64::INFINITY), "inf");
+    }
 }

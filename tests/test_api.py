@@ -114,6 +114,16 @@ def test_lowering_dt_in_a_run_in_progress_rechecks_only_the_time_step():
         v.step()
 
 
+def test_describe_prints_numbers_without_round_off():
+    lo, g = -(0.1 + 0.05), -(9.7 + 0.1)
+    assert repr(lo) == "-0.15000000000000002" and repr(g) == "-9.799999999999999"
+    w = sloshy.SphWorld(domain=(lo, 0.0, 20.0, 10.0), gravity=(0.0, g))
+    w.add_fluid(sloshy.sample_lattice((1.0, 1.0), (2.0, 2.0), 0.5))
+    text = w.describe()
+    assert "domain: (-0.15, 0) .. (20, 10);" in text and "g = (0, -9.8)" in text
+    assert "0.15000000000000002" not in text and "9.799999999999999" not in text
+
+
 def test_diagnostics_match_their_definitions():
     w = sloshy.SphWorld(gravity=(0, 0), sound_speed=10.0)
     v = np.array([[1.0, 2.0], [-3.0, 0.5], [0.0, 0.0]])
