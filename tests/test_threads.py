@@ -46,3 +46,39 @@ def test_ctrl_c_stops_between_two_steps():
     assert w.time == pytest.approx(w.steps * w.dt)
     assert np.isfinite(w.positions).all() and np.isfinite(w.densities).all()
     w.step(10)  # the world carries on
+
+
+def test_a_second_thread_is_told_the_world_is_busy():
+    """While one thread steps a world, a call on it from another thread raises RuntimeError
+    saying so at once (not pyo3's bare "Already borrowed"), and changes nothing; the stepping
+    thread finishes its steps undisturbed and the world then serves either thread."""
+    w = scenes.dam_break()
+    started, errors, reprs = threading.Event(), [], []
+    stepped = 0  # steps of this thread that found the world free (before the other began)
+
+    def work():
+        started.set()
+        w.step(3000)
+
+    t = threading.Thread(target=work)
+    t.start()
+    started.wait()
+    while t.is_alive():
+        for call in ("step", "positions", "time"):
+            try:
+                if call == "step":
+                    w.step(1)
+                    stepped += 1
+                else:
+                    getattr(w, call)
+            except RuntimeError as e:
+                errors.append(str(e))
+        reprs.append(repr(w))
+        time.sleep(0.01)
+    t.join()
+    assert len(errors) >= 3, "the other thread never found the world busy"
+    assert all(e.startswith("this SphWorld is busy in another thread: ") for e in errors), errors
+    assert "SphWorld(<busy in another thread>)" in reprs
+    assert w.steps == 3000 + stepped
+    w.step(1)
+    assert w.steps == 3001 + stepped

@@ -17,7 +17,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::sync::{Arc, OnceLock};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock, TryLockError};
 use std::time::{Duration, Instant};
 
 /// How long `step(n)` runs without the GIL before it checks for Ctrl-C.
@@ -135,24 +135,58 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///   neighbor_lists: record neighbour lists in the density pass and reuse them for the forces:
 ///     about 12 % faster, about 65 bytes more per particle (h = dx). Default False; results are
 ///     bitwise the same.
-#[pyclass(module = "sloshy._core", name = "SphWorld")]
+///
+/// Threads: a world takes one call at a time. step() and step_until() release the GIL while
+/// they work, and a call on the same world from another thread meanwhile raises RuntimeError
+/// ("this SphWorld is busy in another thread: ...") at once instead of waiting; separate
+/// worlds step in parallel.
+#[pyclass(module = "sloshy._core", name = "SphWorld", frozen)]
 pub struct SphWorld {
-    world: AnyWorld,
+    /// The world, locked by the call using it. A call from another thread meanwhile gets the
+    /// BUSY error: waiting for the lock with the GIL held would deadlock with a step, which
+    /// takes the GIL back between chunks to check for Ctrl-C.
+    state: Mutex<State>,
     pool: Arc<rayon::ThreadPool>,
     threads: Option<usize>,
+}
+
+/// What a `SphWorld` locks: the world, and whether an internal error may have left it
+/// inconsistent.
+struct State {
+    world: AnyWorld,
     /// Set when an internal error (a caught panic) may have left the world inconsistent.
     poisoned: bool,
 }
 
+/// The error of a call on a world that another thread's call is using.
+const BUSY: &str = "this SphWorld is busy in another thread: a world takes one call at a \
+                    time, and step() or step_until() holds it until it returns; wait for that \
+                    call (join its thread) or give each thread its own world";
+
 impl SphWorld {
+    /// The world, locked for this call, or the BUSY error.
+    fn lock(&self) -> PyResult<MutexGuard<'_, State>> {
+        match self.state.try_lock() {
+            Ok(state) => Ok(state),
+            Err(TryLockError::WouldBlock) => Err(PyRuntimeError::new_err(BUSY)),
+            // a panic is caught inside the lock (`guarded`) and sets `poisoned` instead
+            Err(TryLockError::Poisoned(e)) => Ok(e.into_inner()),
+        }
+    }
+
+    /// `f` on the world, with the GIL held: for the quick reads and writes.
+    fn with_world<R>(&self, f: impl FnOnce(&mut AnyWorld) -> R) -> PyResult<R> {
+        Ok(f(&mut self.lock()?.world))
+    }
+
     /// The pre-flight checks due before stepping (the core decides when and keeps the mode):
     /// warnings (PreflightWarning) or, with preflight="error", a PreflightError.
-    fn run_preflight(&mut self, py: Python<'_>) -> PyResult<()> {
+    fn run_preflight(&self, py: Python<'_>) -> PyResult<()> {
         let found = self.run(py, |world| with!(world, w => w.preflight_due()))?;
         if found.is_empty() {
             return Ok(());
         }
-        match with!(&self.world, w => w.params().preflight) {
+        match self.with_world(|world| with!(world, w => w.params().preflight))? {
             PreflightMode::Error => Err(preflight_error(py, found)),
             _ => preflight_warnings(py, found),
         }
@@ -161,19 +195,31 @@ impl SphWorld {
     /// Runs `f` on this world's thread pool without the GIL, panics turned into errors (after
     /// which the world refuses further work rather than compute from a broken state).
     fn run<R: Send>(
-        &mut self,
+        &self,
         py: Python<'_>,
         f: impl FnOnce(&mut AnyWorld) -> R + Send,
     ) -> PyResult<R> {
-        if self.poisoned {
+        let mut state = self.lock()?;
+        self.run_on(&mut state, py, f)
+    }
+
+    /// [`SphWorld::run`] on a world this call has locked already (a step loop holds the lock
+    /// from its first chunk to its last).
+    fn run_on<R: Send>(
+        &self,
+        state: &mut State,
+        py: Python<'_>,
+        f: impl FnOnce(&mut AnyWorld) -> R + Send,
+    ) -> PyResult<R> {
+        if state.poisoned {
             return Err(PyRuntimeError::new_err(
                 "this world was left inconsistent by an earlier internal error; build a new one",
             ));
         }
         let pool = self.pool.clone();
-        let world = &mut self.world;
+        let world = &mut state.world;
         let result = py.detach(|| guarded(|| pool.install(|| f(world))));
-        self.poisoned = result.is_err();
+        state.poisoned = result.is_err();
         result
     }
 }
@@ -323,10 +369,12 @@ impl SphWorld {
             ),
         };
         Ok(Self {
-            world,
+            state: Mutex::new(State {
+                world,
+                poisoned: false,
+            }),
             pool,
             threads: threads.map(|t| t as usize),
-            poisoned: false,
         })
     }
 
@@ -335,7 +383,7 @@ impl SphWorld {
     /// input raises ValueError or TypeError and adds nothing.
     #[pyo3(signature = (positions, velocities=None))]
     fn add_fluid<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         positions: &Bound<'py, PyAny>,
         velocities: Option<&Bound<'py, PyAny>>,
@@ -360,7 +408,7 @@ impl SphWorld {
     /// their indices (rows of the boundary arrays). Rejected input raises and adds nothing.
     #[pyo3(signature = (positions, velocity=None, moving=None), text_signature = "(self, positions, velocity=(0.0, 0.0), moving=False)")]
     fn add_boundary<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         positions: &Bound<'py, PyAny>,
         velocity: Option<&Bound<'py, PyAny>>,
@@ -429,7 +477,7 @@ impl SphWorld {
 
     /// Whether each wall particle moves, (M,) bool, in insertion order.
     #[getter]
-    fn boundary_moving<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    fn boundary_moving<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<bool>>> {
         let v = self.run(py, |world| with!(world, w => w.boundary_moving()))?;
         Ok(v.into_pyarray(py))
     }
@@ -438,16 +486,17 @@ impl SphWorld {
     /// its compensated sum carries to the next step (for checkpoints: a restored clock then
     /// ticks bitwise as the original).
     #[getter]
-    fn clock(&self) -> (u64, f64, f64) {
-        with!(&self.world, w => (w.steps(), w.time(), w.time_carry()))
+    fn clock(&self) -> PyResult<(u64, f64, f64)> {
+        self.with_world(|world| with!(world, w => (w.steps(), w.time(), w.time_carry())))
     }
 
     /// Sets the clock (see `clock`), as when restoring a checkpoint. A clock past step 0 is a
     /// run in progress: the pre-flight checks (which are for a scene's start) are then not run
     /// again until the next change.
     #[pyo3(signature = (steps, time, carry = 0.0))]
-    fn set_clock(&mut self, py: Python<'_>, steps: u64, time: f64, carry: f64) -> PyResult<()> {
-        with!(&mut self.world, w => w.set_clock(steps, time, carry)).map_err(|e| to_py_err(py, e))
+    fn set_clock(&self, py: Python<'_>, steps: u64, time: f64, carry: f64) -> PyResult<()> {
+        self.with_world(|world| with!(world, w => w.set_clock(steps, time, carry)))?
+            .map_err(|e| to_py_err(py, e))
     }
 
     /// The per-particle state the solver carries from step to step, as a dict from field name
@@ -456,7 +505,7 @@ impl SphWorld {
     /// particles and the clock.
     fn solver_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
-        for (name, values) in with!(&self.world, w => w.solver_state()) {
+        for (name, values) in self.with_world(|world| with!(world, w => w.solver_state()))? {
             d.set_item(name, values.into_pyarray(py))?;
         }
         Ok(d)
@@ -464,7 +513,7 @@ impl SphWorld {
 
     /// Restores solver_state(): a dict with exactly the fields this solver carries. Rejected
     /// input raises ValueError and changes nothing.
-    fn set_solver_state(&mut self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
+    fn set_solver_state(&self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
         let mut fields: Vec<(String, Vec<f64>)> = Vec::new();
         for (k, v) in state.iter() {
             let name: String = k
@@ -488,14 +537,14 @@ impl SphWorld {
 
     /// Marks the pre-flight checks as done until the next change (for a caller that ran
     /// check() itself and reported its findings).
-    fn skip_preflight(&mut self) {
-        with!(&mut self.world, w => w.skip_preflight())
+    fn skip_preflight(&self) -> PyResult<()> {
+        self.with_world(|world| with!(world, w => w.skip_preflight()))
     }
 
     /// Every constructor argument of this world, as a dict (with dt as it is now).
     fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let d = pyo3::types::PyDict::new(py);
-        let p = with!(&self.world, w => w.params().clone());
+        let p = self.with_world(|world| with!(world, w => w.params().clone()))?;
         d.set_item("h", p.h)?;
         d.set_item("spacing", p.resolved_spacing())?;
         d.set_item("rest_density", p.rest_density)?;
@@ -504,21 +553,21 @@ impl SphWorld {
         d.set_item("gamma", p.gamma)?;
         d.set_item("sound_speed", p.resolved_sound_speed())?;
         d.set_item("dt", p.dt)?;
-        d.set_item("precision", self.precision())?;
+        d.set_item("precision", self.precision()?)?;
         d.set_item(
             "domain",
             p.domain.map(|(lo, hi)| (lo[0], lo[1], hi[0], hi[1])),
         )?;
         d.set_item("eta", p.eta)?;
         d.set_item("clamp_pressure", p.clamp_pressure)?;
-        d.set_item("viscosity_form", self.viscosity_form())?;
+        d.set_item("viscosity_form", self.viscosity_form()?)?;
         d.set_item("threads", self.threads)?;
         d.set_item("neighbor_lists", p.neighbor_lists)?;
         d.set_item("periodic", (p.periodic[0], p.periodic[1]))?;
         d.set_item("body_force", (p.body_force[0], p.body_force[1]))?;
         d.set_item("ramp_time", p.ramp_time)?;
-        d.set_item("wall_model", self.wall_model())?;
-        d.set_item("wall_slip", self.wall_slip())?;
+        d.set_item("wall_model", self.wall_model()?)?;
+        d.set_item("wall_slip", self.wall_slip()?)?;
         d.set_item("background_pressure", p.background_pressure)?;
         d.set_item("particle_shifting", p.particle_shifting)?;
         d.set_item("kernel", p.kernel.name())?;
@@ -538,7 +587,7 @@ impl SphWorld {
     /// steps. Rejected input raises and changes nothing.
     #[pyo3(signature = (velocity, indices=None))]
     fn set_boundary_velocity(
-        &mut self,
+        &self,
         py: Python<'_>,
         velocity: &Bound<'_, PyAny>,
         indices: Option<&Bound<'_, PyAny>>,
@@ -579,14 +628,15 @@ impl SphWorld {
     /// blow-up (the world keeps its state from before the failed step) and stops cleanly on
     /// Ctrl-C (KeyboardInterrupt) between two steps.
     #[pyo3(signature = (n=None), text_signature = "(self, n=1)")]
-    fn step(&mut self, py: Python<'_>, n: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn step(&self, py: Python<'_>, n: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let n = n.map_or(Ok(1), |n| int_arg("n", n, 0, i64::MAX))?;
         if n > 0 {
             self.run_preflight(py)?;
         }
         let mut remaining = n as u64;
+        let mut state = self.lock()?;
         while remaining > 0 {
-            let done = self.run(py, |world| {
+            let done = self.run_on(&mut state, py, |world| {
                 let start = Instant::now();
                 with!(world, w => w.step_n_paused(remaining, || start.elapsed() > SIGNAL_CHECK))
             })?;
@@ -601,19 +651,20 @@ impl SphWorld {
     /// size, the last one shortened to land on `time`. GIL released; DivergenceError and
     /// Ctrl-C as for step().
     #[pyo3(signature = (time))]
-    fn step_until(&mut self, py: Python<'_>, time: &Bound<'_, PyAny>) -> PyResult<u64> {
+    fn step_until(&self, py: Python<'_>, time: &Bound<'_, PyAny>) -> PyResult<u64> {
         let t_end = float_arg("time", Some(time), f64::NAN)?;
         if !t_end.is_finite() {
             return Err(PyValueError::new_err(format!(
                 "time: must be finite, got {t_end}"
             )));
         }
-        let start = with!(&self.world, w => w.steps());
-        if t_end > with!(&self.world, w => w.time()) {
+        let start = self.with_world(|world| with!(world, w => w.steps()))?;
+        if t_end > self.with_world(|world| with!(world, w => w.time()))? {
             self.run_preflight(py)?;
         }
+        let mut state = self.lock()?;
         loop {
-            let progress = self.run(py, |world| {
+            let progress = self.run_on(&mut state, py, |world| {
                 let start = Instant::now();
                 with!(world, w => w.step_until_paused(t_end, || start.elapsed() > SIGNAL_CHECK))
             })?;
@@ -623,191 +674,192 @@ impl SphWorld {
                 break;
             }
         }
-        Ok(with!(&self.world, w => w.steps()) - start)
+        Ok(with!(&state.world, w => w.steps()) - start)
     }
 
     /// Fluid positions, (N, 2) float64, in insertion order (a copy).
     #[getter]
-    fn positions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows = self.run(py, |world| with!(world, w => w.positions()))?;
         Ok(array2(py, rows))
     }
 
     /// Fluid velocities, (N, 2) float64, in insertion order (a copy).
     #[getter]
-    fn velocities<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows = self.run(py, |world| with!(world, w => w.velocities()))?;
         Ok(array2(py, rows))
     }
 
     /// Fluid densities for the current positions, (N,) float64, in insertion order (a copy).
     #[getter]
-    fn densities<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn densities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.run(py, |world| with!(world, w => w.densities()))?;
         Ok(v.into_pyarray(py))
     }
 
     /// Fluid pressures for the current positions, (N,) float64, in insertion order (a copy).
     #[getter]
-    fn pressures<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn pressures<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.run(py, |world| with!(world, w => w.pressures()))?;
         Ok(v.into_pyarray(py))
     }
 
     /// Boundary positions, (M, 2) float64, in insertion order (a copy).
     #[getter]
-    fn boundary_positions<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn boundary_positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows = self.run(py, |world| with!(world, w => w.boundary_positions()))?;
         Ok(array2(py, rows))
     }
 
     /// Boundary densities for the current fluid positions, (M,) float64 (a copy).
     #[getter]
-    fn boundary_densities<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn boundary_densities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.run(py, |world| with!(world, w => w.boundary_densities()))?;
         Ok(v.into_pyarray(py))
     }
 
     /// Boundary pressures for the current fluid positions, (M,) float64 (a copy).
     #[getter]
-    fn boundary_pressures<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn boundary_pressures<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let v = self.run(py, |world| with!(world, w => w.boundary_pressures()))?;
         Ok(v.into_pyarray(py))
     }
 
     /// Number of fluid particles.
     #[getter]
-    fn n_fluid(&self) -> usize {
-        with!(&self.world, w => w.n_fluid())
+    fn n_fluid(&self) -> PyResult<usize> {
+        self.with_world(|world| with!(world, w => w.n_fluid()))
     }
 
     /// Number of boundary particles.
     #[getter]
-    fn n_boundary(&self) -> usize {
-        with!(&self.world, w => w.n_boundary())
+    fn n_boundary(&self) -> PyResult<usize> {
+        self.with_world(|world| with!(world, w => w.n_boundary()))
     }
 
     /// Simulated time (sum of the steps' dt).
     #[getter]
-    fn time(&self) -> f64 {
-        with!(&self.world, w => w.time())
+    fn time(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.time()))
     }
 
     /// Number of steps taken.
     #[getter]
-    fn steps(&self) -> u64 {
-        with!(&self.world, w => w.steps())
+    fn steps(&self) -> PyResult<u64> {
+        self.with_world(|world| with!(world, w => w.steps()))
     }
 
     /// Time step; may be changed between steps. With time_step="adaptive", the largest step
     /// allowed (last_dt is the step actually taken).
     #[getter]
-    fn get_dt(&self) -> f64 {
-        with!(&self.world, w => w.dt())
+    fn get_dt(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.dt()))
     }
 
     /// The length of the last step taken (the adaptive step, or a fixed dt).
     #[getter]
-    fn last_dt(&self) -> f64 {
-        with!(&self.world, w => w.last_dt())
+    fn last_dt(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.last_dt()))
     }
 
     #[setter]
-    fn set_dt(&mut self, py: Python<'_>, dt: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_dt(&self, py: Python<'_>, dt: &Bound<'_, PyAny>) -> PyResult<()> {
         let dt = float_arg("dt", Some(dt), f64::NAN)?;
-        with!(&mut self.world, w => w.set_dt(dt)).map_err(|e| to_py_err(py, e))
+        self.with_world(|world| with!(world, w => w.set_dt(dt)))?
+            .map_err(|e| to_py_err(py, e))
     }
 
     /// Smoothing length h.
     #[getter]
-    fn h(&self) -> f64 {
-        with!(&self.world, w => w.params().h)
+    fn h(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().h))
     }
 
     /// Particle spacing dx.
     #[getter]
-    fn spacing(&self) -> f64 {
-        with!(&self.world, w => w.params().resolved_spacing())
+    fn spacing(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().resolved_spacing()))
     }
 
     /// Rest density rho0.
     #[getter]
-    fn rest_density(&self) -> f64 {
-        with!(&self.world, w => w.params().rest_density)
+    fn rest_density(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().rest_density))
     }
 
     /// Body acceleration g as (gx, gy).
     #[getter]
-    fn gravity(&self) -> (f64, f64) {
-        let g = with!(&self.world, w => w.params().gravity);
-        (g[0], g[1])
+    fn gravity(&self) -> PyResult<(f64, f64)> {
+        let g = self.with_world(|world| with!(world, w => w.params().gravity))?;
+        Ok((g[0], g[1]))
     }
 
     /// Kinematic viscosity nu.
     #[getter]
-    fn viscosity(&self) -> f64 {
-        with!(&self.world, w => w.params().viscosity)
+    fn viscosity(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().viscosity))
     }
 
     /// Tait exponent gamma.
     #[getter]
-    fn gamma(&self) -> f64 {
-        with!(&self.world, w => w.params().gamma)
+    fn gamma(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().gamma))
     }
 
     /// Sound speed c0 in use.
     #[getter]
-    fn sound_speed(&self) -> f64 {
-        with!(&self.world, w => w.sound_speed())
+    fn sound_speed(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.sound_speed()))
     }
 
     /// Tait stiffness k = rho0 c0^2 / gamma.
     #[getter]
-    fn stiffness(&self) -> f64 {
-        with!(&self.world, w => w.stiffness())
+    fn stiffness(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.stiffness()))
     }
 
     /// Particle mass m0 = rho0 dx^2.
     #[getter]
-    fn mass(&self) -> f64 {
-        with!(&self.world, w => w.mass())
+    fn mass(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.mass()))
     }
 
     /// Kernel support radius (2h; quintic spline 3h).
     #[getter]
-    fn support_radius(&self) -> f64 {
-        with!(&self.world, w => w.support_radius())
+    fn support_radius(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.support_radius()))
     }
 
     /// "f64" or "f32".
     #[getter]
-    fn precision(&self) -> &'static str {
-        with!(&self.world, w => w.precision())
+    fn precision(&self) -> PyResult<&'static str> {
+        self.with_world(|world| with!(world, w => w.precision()))
     }
 
     /// The smoothing kernel: "cubic_spline", "wendland_c2" or "quintic_spline".
     #[getter]
-    fn kernel(&self) -> &'static str {
-        with!(&self.world, w => w.params().kernel.name())
+    fn kernel(&self) -> PyResult<&'static str> {
+        self.with_world(|world| with!(world, w => w.params().kernel.name()))
     }
 
     /// The pressure solver: "wcsph", "delta_sph" or "dfsph".
     #[getter]
-    fn solver(&self) -> &'static str {
-        with!(&self.world, w => w.params().solver.name())
+    fn solver(&self) -> PyResult<&'static str> {
+        self.with_world(|world| with!(world, w => w.params().solver.name()))
     }
 
     /// "fixed" or "adaptive".
     #[getter]
-    fn time_step(&self) -> &'static str {
-        with!(&self.world, w => w.params().time_step.name())
+    fn time_step(&self) -> PyResult<&'static str> {
+        self.with_world(|world| with!(world, w => w.params().time_step.name()))
     }
 
     /// What the last step's pressure solve did, as a dict: density_iterations,
     /// divergence_iterations, density_error (mean relative, after the solve) and converged.
     /// DFSPH only; zeros for the explicit solvers.
     fn solver_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
-        let st = with!(&self.world, w => w.solver_stats());
+        let st = self.with_world(|world| with!(world, w => w.solver_stats()))?;
         let d = pyo3::types::PyDict::new(py);
         d.set_item("density_iterations", st.density_iterations)?;
         d.set_item("divergence_iterations", st.divergence_iterations)?;
@@ -820,7 +872,7 @@ impl SphWorld {
     /// "viscous", "force") its recommended and stability-limit dt (inf when it does not bind),
     /// "binding" (the condition with the smallest limit), "recommended_dt", "stable_dt",
     /// "max_speed" and "max_acceleration".
-    fn step_limits<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    fn step_limits<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let (l, stab) = self.run(
             py,
             |world| with!(world, w => (w.step_limits(), w.stability_coefficients())),
@@ -843,7 +895,7 @@ impl SphWorld {
     /// "fluid_in_wall", "kernel_resolution" (the kernel sums a lattice more than 1 % off rest
     /// density at this h / dx), "dt_above_limit" (a fixed dt, or an adaptive dt_safety, above
     /// the solver's stability limit).
-    fn check(&mut self, py: Python<'_>) -> PyResult<Vec<(&'static str, String)>> {
+    fn check(&self, py: Python<'_>) -> PyResult<Vec<(&'static str, String)>> {
         let found = self.run(py, |world| with!(world, w => w.preflight()))?;
         Ok(found.into_iter().map(|f| (f.code, f.message)).collect())
     }
@@ -851,83 +903,91 @@ impl SphWorld {
     /// A description of the world: solver, kernel, precision, the phases that run and those
     /// that are off, walls, and the time-step limits of the current state with the binding
     /// one.
-    fn describe(&mut self, py: Python<'_>) -> PyResult<String> {
+    fn describe(&self, py: Python<'_>) -> PyResult<String> {
         self.run(py, |world| with!(world, w => w.describe()))
     }
 
     /// (xmin, ymin, xmax, ymax) or None.
     #[getter]
-    fn domain(&self) -> Option<(f64, f64, f64, f64)> {
-        with!(&self.world, w => w.params().domain).map(|(lo, hi)| (lo[0], lo[1], hi[0], hi[1]))
+    fn domain(&self) -> PyResult<Option<(f64, f64, f64, f64)>> {
+        Ok(self
+            .with_world(|world| with!(world, w => w.params().domain))?
+            .map(|(lo, hi)| (lo[0], lo[1], hi[0], hi[1])))
     }
 
     /// Whether negative pressures are clamped to 0.
     #[getter]
-    fn clamp_pressure(&self) -> bool {
-        with!(&self.world, w => w.params().clamp_pressure)
+    fn clamp_pressure(&self) -> PyResult<bool> {
+        self.with_world(|world| with!(world, w => w.params().clamp_pressure))
     }
 
     /// "symmetric" or "seed".
     #[getter]
-    fn viscosity_form(&self) -> &'static str {
-        with!(&self.world, w => w.params().viscosity_form).name()
+    fn viscosity_form(&self) -> PyResult<&'static str> {
+        Ok(self
+            .with_world(|world| with!(world, w => w.params().viscosity_form))?
+            .name())
     }
 
     /// Periodic axes (x, y).
     #[getter]
-    fn periodic(&self) -> (bool, bool) {
-        let p = with!(&self.world, w => w.params().periodic);
-        (p[0], p[1])
+    fn periodic(&self) -> PyResult<(bool, bool)> {
+        let p = self.with_world(|world| with!(world, w => w.params().periodic))?;
+        Ok((p[0], p[1]))
     }
 
     /// The extra body acceleration (fx, fy).
     #[getter]
-    fn body_force(&self) -> (f64, f64) {
-        let b = with!(&self.world, w => w.params().body_force);
-        (b[0], b[1])
+    fn body_force(&self) -> PyResult<(f64, f64)> {
+        let b = self.with_world(|world| with!(world, w => w.params().body_force))?;
+        Ok((b[0], b[1]))
     }
 
     /// Time over which gravity and the body force ramp in (0: none).
     #[getter]
-    fn ramp_time(&self) -> f64 {
-        with!(&self.world, w => w.params().ramp_time)
+    fn ramp_time(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().ramp_time))
     }
 
     /// Background pressure added to the equation of state.
     #[getter]
-    fn background_pressure(&self) -> f64 {
-        with!(&self.world, w => w.params().background_pressure)
+    fn background_pressure(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().background_pressure))
     }
 
     /// Particle shifting coefficient (0: off).
     #[getter]
-    fn particle_shifting(&self) -> f64 {
-        with!(&self.world, w => w.params().particle_shifting)
+    fn particle_shifting(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().particle_shifting))
     }
 
     /// "summation" or "adami".
     #[getter]
-    fn wall_model(&self) -> &'static str {
-        with!(&self.world, w => w.params().wall_model).name()
+    fn wall_model(&self) -> PyResult<&'static str> {
+        Ok(self
+            .with_world(|world| with!(world, w => w.params().wall_model))?
+            .name())
     }
 
     /// "no-slip" or "free-slip".
     #[getter]
-    fn wall_slip(&self) -> &'static str {
-        with!(&self.world, w => w.params().wall_slip).name()
+    fn wall_slip(&self) -> PyResult<&'static str> {
+        Ok(self
+            .with_world(|world| with!(world, w => w.params().wall_slip))?
+            .name())
     }
 
     /// Prescribed wall velocities, (M, 2) float64, in insertion order (a copy).
     #[getter]
-    fn boundary_velocities<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn boundary_velocities<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows = self.run(py, |world| with!(world, w => w.boundary_velocities()))?;
         Ok(array2(py, rows))
     }
 
     /// Whether the force pass reuses the density pass's neighbour lists.
     #[getter]
-    fn neighbor_lists(&self) -> bool {
-        with!(&self.world, w => w.params().neighbor_lists)
+    fn neighbor_lists(&self) -> PyResult<bool> {
+        self.with_world(|world| with!(world, w => w.params().neighbor_lists))
     }
 
     /// Worker threads of this world (None: the shared pool of all cores).
@@ -937,39 +997,36 @@ impl SphWorld {
     }
 
     /// Total fluid mass, m0 N (conserved exactly).
-    fn total_mass(&self) -> f64 {
-        with!(&self.world, w => w.total_mass())
+    fn total_mass(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.total_mass()))
     }
 
     /// Kinetic energy of the fluid, sum of m0 |v|^2 / 2.
-    fn kinetic_energy(&mut self, py: Python<'_>) -> PyResult<f64> {
+    fn kinetic_energy(&self, py: Python<'_>) -> PyResult<f64> {
         self.run(py, |world| with!(world, w => w.kinetic_energy()))
     }
 
     /// Linear momentum of the fluid, sum of m0 v, as a (2,) float64 array.
-    fn linear_momentum<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn linear_momentum<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let m = self.run(py, |world| with!(world, w => w.linear_momentum()))?;
         Ok(m.to_vec().into_pyarray(py))
     }
 
     /// Largest fluid compression, max_i (rho_i / rho0 - 1), for the current positions.
-    fn max_density_error(&mut self, py: Python<'_>) -> PyResult<f64> {
+    fn max_density_error(&self, py: Python<'_>) -> PyResult<f64> {
         self.run(py, |world| with!(world, w => w.max_density_error()))
     }
 
     /// Ordered pairs (i, j), i != j, of fluid particles closer than the support radius, as
     /// a (P, 2) int64 array of fluid indices, sorted.
-    fn neighbor_pairs<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    fn neighbor_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let p = self.run(py, |world| with!(world, w => w.fluid_pairs()))?;
         Ok(pairs_array(py, p))
     }
 
     /// Pairs (fluid i, boundary b) closer than the support radius, as a (P, 2) int64 array,
     /// sorted.
-    fn boundary_neighbor_pairs<'py>(
-        &mut self,
-        py: Python<'py>,
-    ) -> PyResult<Bound<'py, PyArray2<i64>>> {
+    fn boundary_neighbor_pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<i64>>> {
         let p = self.run(py, |world| with!(world, w => w.boundary_pairs()))?;
         Ok(pairs_array(py, p))
     }
@@ -1013,10 +1070,12 @@ impl SphWorld {
             .call_method1("plot", (slf, ax, color, size))
     }
 
+    /// The world's size, clock and main parameters (without waiting for a busy world).
     fn __repr__(&self) -> String {
-        with!(&self.world, w => format!(
+        self.with_world(|world| with!(world, w => format!(
             "SphWorld(n_fluid={}, n_boundary={}, steps={}, time={}, h={}, dt={}, precision={:?})",
-            w.n_fluid(), w.n_boundary(), w.steps(), w.time(), w.params().h, w.dt(), self.precision()
-        ))
+            w.n_fluid(), w.n_boundary(), w.steps(), w.time(), w.params().h, w.dt(), w.precision()
+        )))
+        .unwrap_or_else(|_| "SphWorld(<busy in another thread>)".to_string())
     }
 }
