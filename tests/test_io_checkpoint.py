@@ -147,3 +147,29 @@ def test_plot_draws_fluid_and_walls():
     with pytest.raises(ValueError, match="color"):
         w.plot(color="vorticity")
     matplotlib.pyplot.close("all")
+
+
+def test_plot_colour_scale_is_robust_and_can_be_set():
+    """A few extreme particles do not set the colour scale (1st to 99th percentile of the
+    fluid, as render uses); vmin and vmax set it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from sloshy.plotting import color_limits
+
+    values = np.linspace(0.0, 1.0, 1000)
+    values[:3] = [-1e9, 5e9, 1e12]  # spikes, as a splash or a squeezed particle gives
+    lo, hi = color_limits(values, "pressure")
+    assert 0.0 <= lo < 0.02 and 0.98 < hi <= 1.0
+    assert color_limits(values, "speed")[0] == 0.0
+    w = scenes.dam_break()
+    w.step(200)  # the column starts to fall: a few particles at the wall carry the peaks
+    fluid_art = w.plot(color="pressure").collections[1]
+    p = w.pressures
+    lo, hi = fluid_art.get_clim()
+    assert (lo, hi) == pytest.approx(tuple(np.percentile(p, [1, 99]))) and hi < p.max()
+    assert w.plot(color="pressure", vmin=0.0, vmax=1e4).collections[1].get_clim() == (0.0, 1e4)
+    assert w.plot(color="density", vmax=2000.0).collections[1].get_clim()[1] == 2000.0
+    with pytest.raises(ValueError, match="vmin, vmax"):
+        w.plot(vmin=2.0, vmax=1.0)
+    matplotlib.pyplot.close("all")

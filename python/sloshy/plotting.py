@@ -54,17 +54,47 @@ def field_values(frame: dict[str, Any], field: str) -> np.ndarray:
     raise ValueError(f"color: must be one of {', '.join(FIELDS)}, got {field!r}")
 
 
-def plot(world, ax=None, color: str = "speed", size: float | None = None):
-    """The drawing behind SphWorld.plot()."""
+def color_limits(values: np.ndarray, field: str) -> tuple[float, float]:
+    """Robust colour limits of the fluid's `values` of `field`: the 1st to 99th percentile
+    (speed: 0 to the 99th), so that a few splashing or squeezed particles do not set the scale
+    and wash out the rest (render and plot use the same)."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if len(values) == 0:
+        return 0.0, 1.0
+    lo, hi = np.percentile(values, [1, 99])
+    if field == "speed":
+        lo = 0.0
+    if not hi > lo:  # a uniform field: any scale around it
+        lo, hi = lo - 0.5, hi + 0.5
+    return float(lo), float(hi)
+
+
+def plot(
+    world,
+    ax=None,
+    color: str = "speed",
+    size: float | None = None,
+    vmin: float | None = None,
+    vmax: float | None = None,
+):
+    """The drawing behind SphWorld.plot(): the colour scale spans vmin..vmax, each by default
+    from :func:`color_limits` of the fluid's values."""
     import matplotlib.pyplot as plt
 
     from .io import frame_arrays
 
     frame = frame_arrays(world)
     values = field_values(frame, color)
+    lo, hi = color_limits(values[frame["kind"] == 0], color)
+    vmin, vmax = (lo if vmin is None else vmin), (hi if vmax is None else vmax)
+    if not vmax > vmin:
+        raise ValueError(f"vmin, vmax: vmin must be below vmax, got {vmin} and {vmax}")
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 5))
-    art = draw(ax, frame["positions"], values, frame["kind"], color, size or world.spacing)
+    art = draw(
+        ax, frame["positions"], values, frame["kind"], color, size or world.spacing, vmin, vmax
+    )
     ax.figure.colorbar(art, ax=ax, label=color)
     ax.set_title(f"t = {world.time:.4g}, {world.n_fluid} fluid particles")
     return ax

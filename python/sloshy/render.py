@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import read_frames
-from .plotting import draw, field_values
+from .plotting import color_limits, draw, field_values
 
 
 def _spacing(positions: np.ndarray) -> float:
@@ -72,9 +72,7 @@ def render(
     values = [field_values(f, color)[f["kind"] == 0] for f in frames]
     allv = np.concatenate(values) if values else np.zeros(1)
     # robust colour limits: a few splashing particles must not wash out the rest
-    vmin, vmax = (
-        np.percentile(allv, [1, 99]) if color != "speed" else (0.0, np.percentile(allv, 99))
-    )
+    vmin, vmax = color_limits(allv, color)
     spacing = _spacing(frames[0]["positions"])
     fig, ax = plt.subplots(figsize=(8, 5.5))
     # fixed axes over the whole run; the first draw makes the artists, later frames only move

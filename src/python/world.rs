@@ -1057,17 +1057,21 @@ impl SphWorld {
     }
 
     /// Draws the particles with matplotlib (fluid coloured by `color`: "speed", "pressure" or
-    /// "density"; walls in grey) on `ax` (default: a new figure). Returns the axes.
-    #[pyo3(signature = (ax=None, color="speed", size=None))]
+    /// "density"; walls in grey) on `ax` (default: a new figure). The colour scale spans
+    /// vmin..vmax, by default the fluid's 1st to 99th percentile (speed: 0 to the 99th), so
+    /// that a few extreme particles do not wash out the rest. Returns the axes.
+    #[pyo3(signature = (ax=None, color="speed", size=None, vmin=None, vmax=None))]
     fn plot<'py>(
         slf: &Bound<'py, Self>,
         ax: Option<&Bound<'py, PyAny>>,
         color: &str,
         size: Option<f64>,
+        vmin: Option<f64>,
+        vmax: Option<f64>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
         py.import("sloshy.plotting")?
-            .call_method1("plot", (slf, ax, color, size))
+            .call_method1("plot", (slf, ax, color, size, vmin, vmax))
     }
 
     /// The world's size, clock and main parameters (without waiting for a busy world).
