@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import pickle
+import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -29,6 +30,7 @@ def test_frames_round_trip(tmp_path, fmt):
     f = frames[1]
     nf = w.n_fluid
     assert f["time"] == pytest.approx(w.time)
+    assert f["kind"].dtype == np.int8  # one type in every format (the docs say so)
     np.testing.assert_array_equal(f["kind"][:nf], 0)
     np.testing.assert_array_equal(f["kind"][nf:], 1)
     np.testing.assert_allclose(f["positions"][:nf], w.positions)
@@ -54,6 +56,9 @@ def test_vtk_frames_are_what_paraview_reads(tmp_path):
     assert m.points.shape == (w.n_fluid + w.n_boundary, 3)
     assert m.cells[0].type == "vertex"
     assert set(m.point_data) == {"velocity", "density", "pressure", "kind", "time", "step"}
+    assert m.point_data["kind"].dtype == np.int8  # as in npz and HDF5 frames
+    tag = re.search(rb'<DataArray[^>]*Name="kind"[^>]*>', (tmp_path / files[-1]).read_bytes())
+    assert tag is not None and b'type="Int8"' in tag.group(0)
     assert (m.point_data["time"] == 0.01).all()  # the frame's own time: 20 steps of 5e-4
     assert (m.point_data["step"] == 20).all()
     assert (tmp_path / files[-1]).stat().st_mode & 0o044  # readable by others, like any file

@@ -2,9 +2,9 @@
 HDF5 (h5py), and reading them back.
 
 Every frame holds all particles, fluid first, then walls, with positions, velocities, density,
-pressure, particle kind (0 fluid, 1 wall) and the simulated time. Frames are written atomically
-(a temporary file renamed into place), and the .pvd index is rewritten after every frame, so an
-interrupted run leaves complete, readable output.
+pressure (float64), particle kind (int8 in every format: 0 fluid, 1 wall), the simulated time
+and the step. Frames are written atomically (a temporary file renamed into place), and the .pvd
+index is rewritten after every frame, so an interrupted run leaves complete, readable output.
 
     writer = sloshy.io.writer("out/", "vtk")   # replaces the frames in out/
     writer.write(world)          # one frame
@@ -29,6 +29,8 @@ from ._core import SphWorld
 
 FORMATS = ("vtk", "npz", "hdf5")
 FLUID, WALL = 0, 1
+#: The dtype of `kind` in frames of every format.
+KIND_DTYPE = np.int8
 
 
 def frame_arrays(world: SphWorld) -> dict[str, Any]:
@@ -39,7 +41,7 @@ def frame_arrays(world: SphWorld) -> dict[str, Any]:
         "velocities": np.vstack([world.velocities, world.boundary_velocities]).reshape(-1, 2),
         "density": np.concatenate([world.densities, world.boundary_densities]),
         "pressure": np.concatenate([world.pressures, world.boundary_pressures]),
-        "kind": np.concatenate([np.full(nf, FLUID, np.int8), np.full(nb, WALL, np.int8)]),
+        "kind": np.concatenate([np.full(nf, FLUID, KIND_DTYPE), np.full(nb, WALL, KIND_DTYPE)]),
         "time": float(world.time),
         "step": int(world.steps),
     }
@@ -163,7 +165,7 @@ class VtkWriter(_Writer):
                 "velocity": np.column_stack([f["velocities"], np.zeros(n)]),
                 "density": f["density"],
                 "pressure": f["pressure"],
-                "kind": f["kind"].astype(np.int32),
+                "kind": f["kind"].astype(KIND_DTYPE),
                 # meshio's .vtu writer drops field data, so the frame's time and step travel
                 # as constant point arrays (zlib makes them nearly free); ParaView also gets
                 # the time from series.pvd
