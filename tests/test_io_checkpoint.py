@@ -3,14 +3,24 @@
 from __future__ import annotations
 
 import copy
+import functools
+import json
 import pickle
 import re
+import struct
+import tempfile
 import xml.etree.ElementTree as ET
+import zipfile
+from io import BytesIO
+from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sloshy
+from conftest import examples
 from sloshy import io, scenes
 
 
@@ -178,3 +188,125 @@ def test_plot_colour_scale_is_robust_and_can_be_set():
     with pytest.raises(ValueError, match="vmin, vmax"):
         w.plot(vmin=2.0, vmax=1.0)
     matplotlib.pyplot.close("all")
+
+
+@functools.cache
+def _checkpoint() -> tuple[bytes, dict]:
+    """A real checkpoint (a dam break 40 steps in) as bytes, and the state it holds."""
+    w = _small()
+    w.step(40)
+    with tempfile.TemporaryDirectory() as d:
+        data = w.save(Path(d) / "ck.npz").read_bytes()
+    return data, {"positions": w.positions, "velocities": w.velocities, "clock": w.clock,
+                  "parameters": w.parameters()}  # fmt: skip
+
+
+def _member_data(data: bytes) -> dict[str, tuple[int, int]]:
+    """Where each member's data lies in the zip `data`: name -> (start, end)."""
+    with zipfile.ZipFile(BytesIO(data)) as zf:
+        spans = {}
+        for info in zf.infolist():
+            name_len, extra_len = struct.unpack("<HH", data[info.header_offset + 26 :][:4])
+            start = info.header_offset + 30 + name_len + extra_len
+            spans[info.filename] = (start, start + info.compress_size)
+    return spans
+
+
+def _damaged_variants() -> list[tuple[str, bytes]]:
+    data, _ = _checkpoint()
+    n = len(data)
+    out = [(f"truncated to {k} bytes", data[:k])
+           for k in (0, 1, 4, 30, 100, n // 4, n // 2, n - 200, n - 22, n - 1)]  # fmt: skip
+    for name, (start, end) in _member_data(data).items():
+        for at in (start, (start + end) // 2, end - 1):
+            flipped = bytearray(data)
+            flipped[at] ^= 0x5A
+            out.append((f"byte {at} of {name} flipped", bytes(flipped)))
+    out.append(("zeros", bytes(n)))
+    out.append(("not a zip", b"sloshy checkpoint\n" * 50))
+    return out
+
+
+def test_damaged_checkpoints_raise_value_error_naming_the_file(tmp_path):
+    """Truncated at 10 lengths, a byte flipped at the start, middle and end of every member's
+    data (each member is checked against its CRC-32), zeros, text: every load is a ValueError
+    that names the file, never zipfile's or numpy's own exceptions."""
+    variants = _damaged_variants()
+    assert len(variants) >= 20
+    for k, (what, data) in enumerate(variants):
+        path = tmp_path / f"ck{k}.npz"
+        path.write_bytes(data)
+        with pytest.raises(ValueError, match=re.escape(str(path)) + ": damaged checkpoint"):
+            sloshy.SphWorld.load(path)
+        assert what  # (named for the failure report)
+    with pytest.raises(FileNotFoundError):
+        sloshy.SphWorld.load(tmp_path / "no-such.npz")
+
+
+@settings(max_examples=examples(150))
+@given(where=st.floats(0.0, 1.0, exclude_max=True), mask=st.integers(1, 255))
+def test_a_flipped_byte_anywhere_is_refused_or_harmless(where, mask):
+    """A byte flipped anywhere, zip headers included: the load either raises ValueError naming
+    the file or (a timestamp, a file attribute) gives back exactly the saved world."""
+    data, saved = _checkpoint()
+    flipped = bytearray(data)
+    flipped[int(where * len(data))] ^= mask
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "ck.npz"
+        path.write_bytes(bytes(flipped))
+        try:
+            w = sloshy.SphWorld.load(path)
+        except ValueError as e:
+            assert str(e).startswith(f"{path}: ")
+            return
+    np.testing.assert_array_equal(w.positions, saved["positions"])
+    np.testing.assert_array_equal(w.velocities, saved["velocities"])
+    assert w.clock == saved["clock"] and w.parameters() == saved["parameters"]
+
+
+def _with_meta(path: Path, out: Path, **changes) -> Path:
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("meta"))) | changes
+    np.savez(out, meta=json.dumps(meta), **arrays)
+    return out
+
+
+def test_checkpoint_of_another_version_is_checked(tmp_path):
+    w = _small()
+    w.step(30)
+    path = w.save(tmp_path / "ck.npz")
+    # a later version in a format this one cannot read: refused, naming both versions
+    newer = _with_meta(path, tmp_path / "newer.npz", version="9.9.9", format=2)
+    with pytest.raises(ValueError, match=re.escape(f"{newer}: written by sloshy 9.9.9 in "
+                       "checkpoint format 2; this sloshy " + sloshy.__version__)):  # fmt: skip
+        sloshy.SphWorld.load(newer)
+    # another version in a format this one reads: loaded, and it continues bitwise
+    older = sloshy.SphWorld.load(_with_meta(path, tmp_path / "older.npz", version="0.0.1"))
+    same = sloshy.SphWorld.load(path)
+    older.step(10)
+    same.step(10)
+    np.testing.assert_array_equal(older.positions, same.positions)
+    # no version or format at all: not a checkpoint
+    foreign = _with_meta(path, tmp_path / "foreign.npz", version=None, format=None)
+    with pytest.raises(ValueError, match="not a sloshy checkpoint"):
+        sloshy.SphWorld.load(foreign)
+
+
+@pytest.mark.parametrize(("fmt", "victim"), [("npz", "frame_00001.npz"),
+    ("vtk", "frame_00001.vtu"), ("vtk", "series.pvd"), ("hdf5", "frames.h5")])  # fmt: skip
+def test_damaged_frames_raise_value_error_naming_the_file(tmp_path, fmt, victim):
+    w = _small()
+    with io.writer(tmp_path, fmt) as wr:
+        wr.write(w)
+        w.step(10)
+        wr.write(w)
+    path = tmp_path / victim
+    data = path.read_bytes()
+    for damaged in (data[: len(data) // 2], data[:-7], b""):
+        path.write_bytes(damaged)
+        with pytest.raises(ValueError, match=re.escape(str(path)) + ": damaged"):
+            io.read_frames(tmp_path)
+        # and a run resuming into that folder says the same, rather than append to it
+        with pytest.raises(ValueError, match=re.escape(str(path)) + ": damaged"):
+            io.writer(tmp_path, fmt, append=True)

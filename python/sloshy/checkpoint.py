@@ -5,6 +5,12 @@ old checkpoint, so an interrupted write never corrupts it), ``SphWorld.load(path
 back, and pickling goes through the same state. A world restored from a checkpoint continues
 bitwise identically to one that never stopped: particles are restored in insertion order, and
 every step re-sorts them into the same canonical order from their positions alone.
+
+A checkpoint stores the sloshy version that wrote it and its format number. ``load`` reads the
+formats in ``COMPATIBLE`` whichever version wrote them (a resumed run then continues bitwise only
+if the physics did not change between the versions), and refuses any other format with a
+message naming both versions. A truncated or corrupted file raises ValueError naming the file
+and what is wrong.
 """
 
 from __future__ import annotations
@@ -16,9 +22,15 @@ from typing import Any
 import numpy as np
 
 from ._core import SphWorld, __version__
-from .io import _atomic_write
+from .io import _atomic_write, damaged, load_npz
 
+#: The format this version writes.
 FORMAT = 1
+#: The formats this version reads (the state they hold means the same).
+COMPATIBLE = (1,)
+#: The arrays every checkpoint holds (besides "meta", its JSON header).
+_ARRAYS = ("positions", "velocities", "boundary_positions", "boundary_velocities",
+           "boundary_moving")  # fmt: skip
 
 
 # solver-state fields of checkpoints written before the core exposed solver_state()
@@ -46,10 +58,24 @@ def state(world: SphWorld) -> dict[str, Any]:
     }
 
 
+def check_version(s: dict[str, Any], source: str = "checkpoint") -> None:
+    """Refuses a state of a format this version cannot read, naming the version that wrote it."""
+    fmt, version = s.get("format"), s.get("version")
+    if fmt in COMPATIBLE:
+        return
+    if not isinstance(version, str):
+        raise ValueError(f"{source}: not a sloshy checkpoint (format {fmt!r}, no sloshy version)")
+    formats = ", ".join(map(str, COMPATIBLE))
+    raise ValueError(
+        f"{source}: written by sloshy {version} in checkpoint format {fmt!r}; this sloshy "
+        f"{__version__} reads format {formats} only: load it with sloshy {version}, or rerun "
+        "the scene"
+    )
+
+
 def from_state(s: dict[str, Any]) -> SphWorld:
     """The world a :func:`state` dict describes."""
-    if s.get("format") != FORMAT:
-        raise ValueError(f"checkpoint: unknown format {s.get('format')!r} (expected {FORMAT})")
+    check_version(s)
     params = dict(s["parameters"])
     world = SphWorld(**params)
     if len(s["boundary_positions"]):
@@ -78,11 +104,27 @@ def save(world: SphWorld, path: str | Path) -> Path:
 
 
 def load(path: str | Path) -> SphWorld:
-    """The world saved at `path` by :func:`save`."""
-    with np.load(path, allow_pickle=False) as z:
-        s = json.loads(str(z["meta"])) | {k: z[k] for k in z.files if k != "meta"}
+    """The world saved at `path` by :func:`save`. ValueError naming the file if it is damaged
+    (truncated, corrupted: every member is checked against its CRC-32) or of a format this
+    version cannot read; FileNotFoundError if there is none."""
+    path = Path(path)
+    arrays = load_npz(path, "checkpoint")
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+        if not isinstance(meta, dict):
+            raise TypeError(f"its header is a {type(meta).__name__}, not a table")
+    except (KeyError, ValueError, TypeError) as e:
+        raise damaged(path, "checkpoint", f"no readable header: {e}") from None
+    check_version(meta, str(path))
+    missing = [k for k in (*_ARRAYS, "parameters", "steps", "time") if k not in arrays | meta]
+    if missing:
+        raise damaged(path, "checkpoint", f"no {', '.join(missing)}")
+    s = meta | arrays
     p = s["parameters"]
-    for key in ("gravity", "domain", "periodic", "body_force"):
-        if isinstance(p.get(key), list):
-            p[key] = tuple(p[key])
-    return from_state(s)
+    try:
+        for key in ("gravity", "domain", "periodic", "body_force"):
+            if isinstance(p.get(key), list):
+                p[key] = tuple(p[key])
+        return from_state(s)
+    except (AttributeError, KeyError, OverflowError, TypeError, ValueError) as e:
+        raise damaged(path, "checkpoint", e) from None

@@ -5,6 +5,7 @@ Every frame holds all particles, fluid first, then walls, with positions, veloci
 pressure (float64), particle kind (int8 in every format: 0 fluid, 1 wall), the simulated time
 and the step. Frames are written atomically (a temporary file renamed into place), and the .pvd
 index is rewritten after every frame, so an interrupted run leaves complete, readable output.
+A frame file that is truncated or corrupted raises ValueError naming the file and the problem.
 
     writer = sloshy.io.writer("out/", "vtk")   # replaces the frames in out/
     writer.write(world)          # one frame
@@ -20,6 +21,7 @@ import os
 import re
 import tempfile
 import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,8 @@ FORMATS = ("vtk", "npz", "hdf5")
 FLUID, WALL = 0, 1
 #: The dtype of `kind` in frames of every format.
 KIND_DTYPE = np.int8
+#: The per-particle fields of a frame.
+FIELDS = ("positions", "velocities", "density", "pressure", "kind")
 
 
 def frame_arrays(world: SphWorld) -> dict[str, Any]:
@@ -45,6 +49,105 @@ def frame_arrays(world: SphWorld) -> dict[str, Any]:
         "time": float(world.time),
         "step": int(world.steps),
     }
+
+
+#: Exceptions that say the path itself is wrong (missing, a folder, not allowed), not its
+#: contents: they pass through unchanged.
+_PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError)
+
+
+def damaged(path: str | Path, what: str, error: BaseException | str) -> ValueError:
+    """The error for a damaged file: names the file, what it should be and what is wrong."""
+    detail = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
+    return ValueError(f"{path}: damaged {what} (truncated or corrupted?): {detail}")
+
+
+def load_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
+    """Every array of the .npz file `path`, after checking every member against its CRC-32 (a
+    flipped byte anywhere in a member is found, whatever part of it numpy reads). ValueError
+    naming the file if it is damaged; a missing file raises FileNotFoundError."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            bad = zf.testzip()
+        if bad is None:
+            with np.load(path, allow_pickle=False) as z:
+                return {k: z[k] for k in z.files}
+    except _PATH_ERRORS:
+        raise
+    except Exception as e:  # zipfile, zlib, numpy and struct errors of a damaged file
+        raise damaged(path, what, e) from None
+    raise damaged(path, what, f"{bad} fails its CRC check")
+
+
+def _checked_frame(f: dict[str, Any], path: Path) -> dict[str, Any]:
+    """Frame `f` read from `path`, with every field present and of consistent shape."""
+    missing = [k for k in (*FIELDS, "time", "step") if k not in f]
+    if missing:
+        raise damaged(path, "frame", f"no {', '.join(missing)}")
+    n = len(f["kind"])
+    for k in FIELDS:
+        shape = (n, 2) if k in ("positions", "velocities") else (n,)
+        if np.shape(f[k]) != shape:
+            raise damaged(path, "frame", f"{k} has shape {np.shape(f[k])}, expected {shape}")
+    try:
+        time, step = float(np.asarray(f["time"]).ravel()[0]), int(np.asarray(f["step"]).ravel()[0])
+    except (IndexError, TypeError, ValueError) as e:
+        raise damaged(path, "frame", f"time or step unreadable: {e}") from None
+    return f | {"kind": np.asarray(f["kind"]).astype(KIND_DTYPE), "time": time, "step": step}
+
+
+def _read_npz_frame(path: Path) -> dict[str, Any]:
+    return _checked_frame(load_npz(path, "frame"), path)
+
+
+def _read_vtu(path: Path):
+    """The meshio mesh of frame file `path`; ValueError naming it if it is damaged."""
+    import meshio.vtu
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such frame file")
+    try:
+        # the .vtu reader itself: meshio.read() prints and exits the process on a bad file
+        return meshio.vtu.read(str(path))
+    except _PATH_ERRORS:
+        raise
+    except Exception as e:  # meshio, XML, base64 and zlib errors of a damaged file
+        raise damaged(path, "frame", e) from None
+
+
+def _read_vtu_frame(path: Path, t: float) -> dict[str, Any]:
+    m = _read_vtu(path)
+    pd = m.point_data
+    try:
+        f = {
+            "positions": m.points[:, :2],
+            "velocities": pd["velocity"][:, :2],
+            "density": pd["density"],
+            "pressure": pd["pressure"],
+            "kind": pd["kind"],
+            "time": t,
+            "step": pd["step"][:1] if "step" in pd and len(pd["step"]) else -1,
+        }
+    except (KeyError, IndexError, TypeError) as e:
+        raise damaged(path, "frame", f"missing or malformed field {e}") from None
+    return _checked_frame(f, path)
+
+
+def _read_pvd(index: Path) -> list[tuple[float, str]]:
+    """(time, file name) of every data set in the .pvd index `index`."""
+    try:
+        root = ET.parse(index).getroot()
+        entries = [
+            (float(ds.get("timestep", "nan")), ds.get("file", "")) for ds in root.iter("DataSet")
+        ]
+    except _PATH_ERRORS:
+        raise
+    except Exception as e:  # XML errors, a timestep that is not a number
+        raise damaged(index, "ParaView series index", e) from None
+    for _, name in entries:
+        if not name or not (index.parent / name).is_file():
+            raise damaged(index, "ParaView series index", f"lists {name!r}, which is missing")
+    return entries
 
 
 def _umask() -> int:
@@ -141,16 +244,13 @@ class VtkWriter(_Writer):
         index = self.out / "series.pvd"
         if not index.exists():
             return
-        import meshio
-
-        for ds in ET.parse(index).getroot().iter("DataSet"):
-            t, name = float(ds.get("timestep", "nan")), ds.get("file", "")
+        for t, name in _read_pvd(index):
             if _later(t, after):
                 (self.out / name).unlink(missing_ok=True)
                 continue
-            step = meshio.read(self.out / name).point_data.get("step")
+            step = _read_vtu_frame(self.out / name, t)["step"]
             self.entries.append((t, name))
-            self.frames.append((t, int(step[0]) if step is not None and len(step) else -1))
+            self.frames.append((t, step))
         self._write_index()
 
     def _write(self, f: dict[str, Any], k: int) -> Path:
@@ -193,8 +293,8 @@ class NpzWriter(_Writer):
 
     def _open_existing(self, after: float | None) -> None:
         for p in _npz_files(self.out):
-            with np.load(p) as z:
-                t, step = float(z["time"]), int(z["step"])
+            f = _read_npz_frame(p)
+            t, step = f["time"], f["step"]
             if _later(t, after):
                 p.unlink()
             else:
@@ -225,14 +325,21 @@ class Hdf5Writer(_Writer):
         path = self.out / "frames.h5"
         if not path.exists():
             return
-        self.file = self._h5py.File(path, "a")
-        self.group = self.file.require_group("frames")
-        for name, g in sorted(self.group.items()):
-            t = float(g.attrs["time"])
-            if _later(t, after):
-                del self.group[name]
-            else:
-                self.frames.append((t, int(g.attrs["step"])))
+        try:
+            if not self._h5py.is_hdf5(path):  # h5py's "a" mode would write over it
+                raise OSError("not an HDF5 file")
+            self.file = self._h5py.File(path, "r+")
+            self.group = self.file.require_group("frames")
+            for name, g in sorted(self.group.items()):
+                t = float(g.attrs["time"])
+                if _later(t, after):
+                    del self.group[name]
+                else:
+                    self.frames.append((t, int(g.attrs["step"])))
+        except _PATH_ERRORS:
+            raise
+        except Exception as e:  # h5py's errors of a damaged file
+            raise damaged(path, "HDF5 frame file", e) from None
 
     def _write(self, f: dict[str, Any], k: int) -> Path:
         g = self.group.create_group(f"{k:05d}")
@@ -267,45 +374,31 @@ def _npz_files(out: Path) -> list[Path]:
     return sorted(p for p in out.glob("frame_*.npz") if _FRAME_FILE.fullmatch(p.name))
 
 
-def read_frames(out: str | Path) -> list[dict[str, Any]]:
-    """The frames in folder `out` (whichever format is there), in order."""
-    out = Path(out)
-    if (out / "series.pvd").exists():
-        import meshio
+def _read_h5(path: Path) -> list[dict[str, Any]]:
+    import h5py
 
-        root = ET.parse(out / "series.pvd").getroot()
-        frames = []
-        for ds in root.iter("DataSet"):
-            m = meshio.read(out / ds.get("file"))
-            pd = m.point_data
-            frames.append(
-                {
-                    "positions": m.points[:, :2],
-                    "velocities": pd["velocity"][:, :2],
-                    "density": pd["density"],
-                    "pressure": pd["pressure"],
-                    "kind": pd["kind"],
-                    "time": float(ds.get("timestep")),
-                    "step": int(pd["step"][0]) if "step" in pd and len(pd["step"]) else -1,
-                }
-            )
-        return frames
-    if (out / "frames.h5").exists():
-        import h5py
-
-        with h5py.File(out / "frames.h5", "r") as f:
-            return [
-                {k: g[k][()] for k in g}
-                | {"time": float(g.attrs["time"]), "step": int(g.attrs["step"])}
+    try:
+        with h5py.File(path, "r") as f:
+            frames = [
+                ({k: g[k][()] for k in g} | {"time": g.attrs["time"], "step": g.attrs["step"]})
                 for _, g in sorted(f["frames"].items())
             ]
+    except _PATH_ERRORS:
+        raise
+    except Exception as e:  # h5py's errors of a damaged file, a missing group or attribute
+        raise damaged(path, "HDF5 frame file", e) from None
+    return [_checked_frame(f, path) for f in frames]
+
+
+def read_frames(out: str | Path) -> list[dict[str, Any]]:
+    """The frames in folder `out` (whichever format is there), in order. A damaged frame file
+    (truncated, corrupted, a field missing) raises ValueError naming it."""
+    out = Path(out)
+    if (out / "series.pvd").exists():
+        return [_read_vtu_frame(out / name, t) for t, name in _read_pvd(out / "series.pvd")]
+    if (out / "frames.h5").exists():
+        return _read_h5(out / "frames.h5")
     files = _npz_files(out)
     if files:
-        out_frames = []
-        for p in files:
-            with np.load(p) as z:
-                out_frames.append(
-                    {k: z[k] for k in z.files} | {"time": float(z["time"]), "step": int(z["step"])}
-                )
-        return out_frames
+        return [_read_npz_frame(p) for p in files]
     raise FileNotFoundError(f"{out}: no frames (series.pvd, frames.h5 or frame_*.npz)")
