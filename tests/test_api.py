@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -122,6 +125,22 @@ def test_describe_prints_numbers_without_round_off():
     text = w.describe()
     assert "domain: (-0.15, 0) .. (20, 10);" in text and "g = (0, -9.8)" in text
     assert "0.15000000000000002" not in text and "9.799999999999999" not in text
+
+
+def test_import_sloshy_gives_its_submodules_and_errors():
+    """After a plain `import sloshy` (a fresh interpreter), the submodules are attributes and
+    SceneError is exported."""
+    code = (
+        "import sloshy; print(sloshy.io.read_frames.__module__, sloshy.checkpoint.load.__module__,"
+        " sloshy.render.render.__module__, sloshy.sweep.configs.__module__,"
+        " sloshy.SceneError is sloshy.scenes.SceneError)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["sloshy.io", "sloshy.checkpoint", "sloshy.render",
+                                  "sloshy.sweep", "True"]  # fmt: skip
+    assert "SceneError" in sloshy.__all__ and issubclass(sloshy.SceneError, ValueError)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = sloshy.nope
 
 
 def test_diagnostics_match_their_definitions():

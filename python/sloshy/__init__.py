@@ -3,12 +3,21 @@
 Example::
 
     import sloshy
-    w = sloshy.scenes.dam_break()      # the seed's scene: 48 x 32 tank, 16 x 16 fluid block
+    w = sloshy.scenes.dam_break()      # a 48 x 32 tank with a 16 x 16 block of fluid
     w.step(2000)                       # 1 s of simulated time, GIL released
     w.positions, w.densities           # numpy arrays, in insertion order
+
+The submodules (``sloshy.io``, ``sloshy.checkpoint``, ``sloshy.render``, ``sloshy.sweep``, ...)
+are attributes of the package after ``import sloshy``; those that need optional packages
+import them when first used.
 """
 
-from . import scenes
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from . import checkpoint, io, scenes
 from ._core import (
     DivergenceError,
     PreflightError,
@@ -18,14 +27,32 @@ from ._core import (
     sample_box_walls,
     sample_lattice,
 )
+from .scenes import SceneError
+
+#: Submodules imported on first access (`sloshy.render`, ...): they pull in matplotlib or
+#: the sweep and validation machinery, which `import sloshy` alone need not load.
+_LAZY = ("cli", "plotting", "render", "sweep", "tradeoff", "validation")
 
 __all__ = [
     "DivergenceError",
     "PreflightError",
     "PreflightWarning",
+    "SceneError",
     "SphWorld",
     "__version__",
+    "checkpoint",
+    "io",
     "sample_box_walls",
     "sample_lattice",
     "scenes",
 ]
+
+
+def __getattr__(name: str) -> ModuleType:
+    if name in _LAZY:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'sloshy' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
