@@ -90,6 +90,18 @@ def test_scene_file_builds_the_world(tmp_path):
             r"s\.toml:9: run\.steps_per_frame: unknown",
         ),
         (("h = 0.5", "h = 0.5 0.3"), r"s\.toml: .*line 3"),
+        (("until = 0.5", 'until = "x"'), r"s\.toml:8: run\.until: must be a positive number"),
+        (("until = 0.5", "until = -1"), r"s\.toml:8: run\.until: must be a positive number"),
+        (("every = 250", "every = 0"), r"s\.toml:9: run\.every: must be a whole number >= 1"),
+        (
+            ("every = 250", 'every = 250\nformat = "vtu"'),
+            r"s\.toml:10: run\.format: must be one of vtk, npz, hdf5, got 'vtu'",
+        ),
+        (
+            ("every = 250", "every = 250\nsteps = 10"),
+            r"s\.toml:10: run\.steps: give until or steps",
+        ),
+        (("every = 250", "frame_time = 0.1"), r"s\.toml:9: run\.frame_time: is for time_step"),
     ],
 )
 def test_scene_errors_name_the_key_and_line(tmp_path, change, message):
@@ -324,3 +336,12 @@ def test_builtin_scene_files_list_print_and_run(tmp_path, capsys):
     assert main(["scenes", "no-such-scene"]) == 2
     assert main(["run", "no-such-scene"]) == 2
     assert "neither a built-in scene" in capsys.readouterr().err
+
+
+def test_bad_scene_file_values_are_reported_not_raised(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE.replace("until = 0.5", 'until = "x"'))
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"sloshy run: {p}:8: run.until: must be a positive number")
+    assert "Traceback" not in err

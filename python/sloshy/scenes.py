@@ -19,6 +19,7 @@ from ._core import SphWorld, sample_box_walls, sample_lattice, sample_polygon, s
 
 __all__ = [
     "BUILTIN",
+
     "SceneError",
     "build",
     "dam_break",
@@ -26,7 +27,9 @@ __all__ = [
     "describe_scenes",
     "hydrostatic_tank",
     "load",
+    "read_toml",
     "resolve",
+    "run_options",
     "sample_polygon",
     "sample_polyline",
     "scene_files",
@@ -147,14 +150,14 @@ class SceneError(ValueError):
 
 SECTIONS = {
     "world": "SphWorld keyword arguments",
-    "run": "defaults of `sloshy run`: until, steps, every, format",
+    "run": "defaults of `sloshy run`: until or steps, every or frame_time, format",
     "fluid": "blocks of fluid: lower, size, velocity",
     "box": "tank walls lining a box: lower, size, layers, velocity, moving",
     "wall": "walls along a polyline: points, layers, velocity, moving",
     "polygon": "solid obstacles: points, layers (omit to fill), velocity, moving",
 }
 _KEYS = {
-    "run": {"until", "steps", "every", "format"},
+    "run": {"until", "steps", "every", "frame_time", "format"},
     "fluid": {"lower", "size", "velocity"},
     "box": {"lower", "size", "layers", "velocity", "moving"},
     "wall": {"points", "layers", "velocity", "moving"},
@@ -253,6 +256,8 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
                 f"{where.where(section, None, None)}unknown section [{section}]; "
                 f"known: {', '.join(SECTIONS)}"
             )
+    if not isinstance(spec.get("world", {}), dict):
+        raise SceneError(f"{where.where('world', None, None)}[world] must be a table of arguments")
     params = dict(spec.get("world", {}))
     known = _world_keys()
     for key in params:
@@ -268,20 +273,22 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
         raise SceneError(
             f"{where.where('world', None, key if key in params else None)}world.{e}"
         ) from None
-    run = dict(spec.get("run", {}))
-    for key in run:
-        if key not in _KEYS["run"]:
-            raise SceneError(
-                f"{where.where('run', None, key)}run.{key}: unknown key; "
-                f"known: {', '.join(sorted(_KEYS['run']))}"
-            )
+    run = run_options(spec.get("run", {}), where, world.time_step)
     dx = world.spacing
     for section in ("box", "wall", "polygon", "fluid"):
         entries = spec.get(section, [])
         if isinstance(entries, dict):
             entries = [entries]
+        if not isinstance(entries, list):
+            raise SceneError(
+                f"{where.where(section, None, None)}{section}: must be tables ([[{section}]])"
+            )
         for i, entry in enumerate(entries):
             label = f"{section}[{i}]"
+            if not isinstance(entry, dict):
+                raise SceneError(
+                    f"{where.where(section, None, None)}{label}: must be a table ([[{section}]])"
+                )
             for key in entry:
                 if key not in _KEYS[section]:
                     raise SceneError(
@@ -340,14 +347,69 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
     return world, run
 
 
-def load(path: str | Path):
-    """A world and its run options from a TOML scene file (see :func:`build`)."""
-    path = Path(path)
-    text = path.read_text()
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def run_options(
+    run: Any, where: _Locator | None = None, time_step: str = "fixed"
+) -> dict[str, Any]:
+    """The [run] section of a scene, checked: every key known and every value usable for the
+    world's `time_step` (errors name the file, line and key when `where` locates them)."""
+    from .io import FORMATS
+
+    where = where or _Locator(None, "<scene>")
+    if not isinstance(run, dict):
+        raise SceneError(f"{where.where('run', None, None)}[run] must be a table of options")
+    for key, value in run.items():
+        at = f"{where.where('run', None, key)}run.{key}"
+        if key not in _KEYS["run"]:
+            raise SceneError(f"{at}: unknown key; known: {', '.join(sorted(_KEYS['run']))}")
+        if key in ("until", "frame_time"):
+            if not (_is_number(value) and math.isfinite(value) and value > 0):
+                raise SceneError(f"{at}: must be a positive number (simulated time), got {value!r}")
+        elif key in ("steps", "every"):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise SceneError(f"{at}: must be a whole number >= 1, got {value!r}")
+        elif value not in FORMATS:  # format
+            raise SceneError(f"{at}: must be one of {', '.join(FORMATS)}, got {value!r}")
+    if "until" in run and "steps" in run:
+        raise SceneError(
+            f"{where.where('run', None, 'steps')}run.steps: give until or steps (the end of "
+            "the run), not both"
+        )
+    if time_step == "adaptive":
+        for key in ("steps", "every"):
+            if key in run:
+                raise SceneError(
+                    f"{where.where('run', None, key)}run.{key}: with time_step = "
+                    '"adaptive" steps vary in length: give until and frame_time (simulated '
+                    "time between frames) instead"
+                )
+    elif "frame_time" in run:
+        raise SceneError(
+            f"{where.where('run', None, 'frame_time')}run.frame_time: is for time_step = "
+            '"adaptive"; a fixed dt takes every (steps between frames)'
+        )
+    return dict(run)
+
+
+def read_toml(path: str | Path) -> tuple[dict[str, Any], str]:
+    """The table and the text of TOML file `path`; SceneError naming the file if it cannot be
+    read or parsed."""
     try:
-        spec = tomllib.loads(text)
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"{path}: cannot be read: {e}") from None
+    try:
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: {e}") from None
+
+
+def load(path: str | Path):
+    """A world and its run options from a TOML scene file (see :func:`build`)."""
+    spec, text = read_toml(path)
     return build(spec, text, str(path))
 
 
