@@ -129,6 +129,8 @@ def test_run_writes_frames_checkpoint_and_animation(tmp_path, capsys):
                  "--no-render"]) == 0  # fmt: skip
     frames = io.read_frames(out)
     assert [f["step"] for f in frames] == [0, 100, 200, 300, 400, 500, 600]
+    # the animation of the first part would show other frames than the folder holds: gone
+    assert not (out / "animation.gif").exists() and not (out / "last_frame.png").exists()
     resumed = sloshy.SphWorld.load(out / "checkpoint.npz")
     straight = scenes.dam_break()
     straight.step(600)
@@ -338,6 +340,25 @@ def test_builtin_scene_files_list_print_and_run(tmp_path, capsys):
     assert "neither a built-in scene" in capsys.readouterr().err
 
 
+def test_run_section_steps_and_frame_time_are_used(tmp_path):
+    """[run] steps sets the run's length, [run] frame_time an adaptive run's frame spacing."""
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE.replace("until = 0.5\nevery = 250", "steps = 60\nevery = 20"))
+    assert main(["run", str(p), "--format", "npz", "--out", str(tmp_path / "f"),
+                 "--no-render"]) == 0  # fmt: skip
+    assert [f["step"] for f in io.read_frames(tmp_path / "f")] == [0, 20, 40, 60]
+    a = tmp_path / "a.toml"
+    a.write_text(ADAPTIVE_SCENE + "\n[run]\nuntil = 0.3\nframe_time = 0.1\n")
+    assert main(["run", str(a), "--format", "npz", "--out", str(tmp_path / "a"),
+                 "--no-render"]) == 0  # fmt: skip
+    times = [f["time"] for f in io.read_frames(tmp_path / "a")]
+    np.testing.assert_allclose(times, [0.0, 0.1, 0.2, 0.3], atol=1e-12)
+    # the command line still wins: --until over the file's steps
+    assert main(["run", str(p), "--until", "0.02", "--format", "npz", "--out",
+                 str(tmp_path / "g"), "--no-render"]) == 0  # fmt: skip
+    assert io.read_frames(tmp_path / "g")[-1]["step"] == 40
+
+
 def test_bad_scene_file_values_are_reported_not_raised(tmp_path, capsys):
     p = tmp_path / "s.toml"
     p.write_text(SCENE.replace("until = 0.5", 'until = "x"'))
@@ -345,3 +366,57 @@ def test_bad_scene_file_values_are_reported_not_raised(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"sloshy run: {p}:8: run.until: must be a positive number")
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--threads", "0"], ["--every", "0"], ["--frame-time", "0"], ["--steps", "0"],
+     ["--until", "-1"], ["--every", "x"], ["--until", "nan"]],
+)  # fmt: skip
+def test_zero_and_negative_options_are_refused(tmp_path, capsys, args):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "hydrostatic", "--out", str(tmp_path / "o"), *args])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {args[0]}: must be a" in err and "> 0, got" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_version_and_python_m_sloshy_are_the_command_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"sloshy {sloshy.__version__}\n"
+    assert main(["scenes"]) == 0
+    listing = capsys.readouterr().out
+    for argv, expected in (
+        (["--version"], f"sloshy {sloshy.__version__}\n"),
+        (["scenes"], listing),
+    ):
+        out = subprocess.run([sys.executable, "-m", "sloshy", *argv], capture_output=True,
+                             text=True, check=True, timeout=60)  # fmt: skip
+        assert out.stdout == expected
+    text = subprocess.run([sys.executable, "-m", "sloshy", "--help"], capture_output=True,
+                          text=True, check=True, timeout=60).stdout  # fmt: skip
+    assert "summary" in text and "seed" not in text
+
+
+def test_resume_refuses_a_scene_and_an_earlier_end(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "hydrostatic", "--steps", "100", "--every", "50", "--out", str(out),
+                 "--no-render"]) == 0  # fmt: skip
+    ck = str(out / "checkpoint.npz")
+    before = [f["step"] for f in io.read_frames(out)]
+    capsys.readouterr()
+    # a scene named with --resume would be silently ignored: refused
+    assert main(["run", "obstacle", "--resume", ck]) == 2
+    assert "--resume continues the scene saved in its checkpoint" in capsys.readouterr().err
+    # an end before (or at) the checkpoint's time t = 0.05: nothing to run, refused
+    assert main(["run", "--resume", ck, "--until", "0.02"]) == 2
+    assert "--until 0.02 is not after the checkpoint's time 0.05" in capsys.readouterr().err
+    assert main(["run", "--resume", ck]) == 2  # the run it continues is complete
+    assert "complete (t = 0.05)" in capsys.readouterr().err
+    assert [f["step"] for f in io.read_frames(out)] == before  # the output is untouched
+    damaged = tmp_path / "bad.npz"
+    damaged.write_bytes(b"not a checkpoint")
+    assert main(["run", "--resume", str(damaged)]) == 2
+    assert f"{damaged}: damaged checkpoint" in capsys.readouterr().err

@@ -105,9 +105,10 @@ def test_default_dam_break_runs_10_seconds_inside_the_tank():
     assert w.max_density_error() < 0.01
 
 
-def test_python_m_sloshy_prints_a_summary():
+def test_sloshy_summary_prints_a_summary():
+    # `python -m sloshy` is the command line; `summary` is what it used to run alone
     out = subprocess.run(
-        [sys.executable, "-m", "sloshy", "--time", "0.5"],
+        [sys.executable, "-m", "sloshy", "summary", "--time", "0.5"],
         capture_output=True, text=True, check=True, timeout=120,
     )  # fmt: skip
     text = out.stdout

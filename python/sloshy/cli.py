@@ -7,6 +7,10 @@ sloshy render runs/dam-break --color pressure
 sloshy sweep sweep.toml
 sloshy scenes                             # the built-in scenes; `sloshy scenes obstacle`
 sloshy info                               # prints one to start a scene file from
+sloshy summary --time 1                   # the default scene without output, and a summary
+sloshy --version
+
+``python -m sloshy`` is the same command line.
 """
 
 from __future__ import annotations
@@ -24,6 +28,29 @@ from . import DivergenceError, SphWorld, __version__, io, scenes
 
 #: What `sloshy run` records in its output folder for `--resume`: scene, format, every, until.
 RUN_INFO = "run.json"
+#: What `sloshy run` renders into its output folder; a new run removes them first, so that an
+#: animation never shows another run's frames.
+RENDERED = ("animation.gif", "last_frame.png")
+
+
+def _positive(kind: type):
+    """An argparse type: a number of `kind` (int or float) > 0, else a message naming it."""
+
+    def parse(text: str):
+        what = "a whole number" if kind is int else "a number"
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what} > 0, got {text!r}") from None
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(f"must be {what} > 0, got {text}")
+        return value
+
+    parse.__name__ = f"positive {kind.__name__}"
+    return parse
+
+
+POSITIVE_INT, POSITIVE_FLOAT = _positive(int), _positive(float)
 
 
 def _progress(
@@ -48,32 +75,39 @@ def _progress(
 
 def _load_scene(args) -> tuple[SphWorld, dict, str]:
     overrides = {}
-    if args.precision:
+    if args.precision is not None:
         overrides["precision"] = args.precision
-    if args.threads:
+    if args.threads is not None:
         overrides["threads"] = args.threads
     if args.resume:
         if overrides:
-            raise SystemExit("sloshy run: --precision/--threads cannot change a resumed world")
+            raise scenes.SceneError("--precision/--threads cannot change a resumed world")
+        if args.scene is not None:
+            raise scenes.SceneError(
+                f"--resume continues the scene saved in its checkpoint; leave out the scene "
+                f"({args.scene!r}), or leave out --resume to start {args.scene!r} afresh"
+            )
         if not Path(args.resume).is_file():
             raise scenes.SceneError(f"--resume: no checkpoint at {args.resume}")
-        world = SphWorld.load(args.resume)
+        try:
+            world = SphWorld.load(args.resume)
+        except ValueError as e:
+            raise scenes.SceneError(f"--resume: {e}") from None
         # the run's own options (format, frame interval, end time), as `sloshy run` left them
         info = Path(args.resume).parent / RUN_INFO
-        run = json.loads(info.read_text()) if info.exists() else {}
+        try:
+            run = json.loads(info.read_text()) if info.exists() else {}
+        except ValueError as e:  # a damaged record of the run's options
+            raise scenes.SceneError(f"{info}: not readable ({e}); remove it to resume") from None
         return world, run, run.pop("scene", Path(args.resume).parent.name)
-    path = scenes.resolve(args.scene)
+    scene = args.scene if args.scene is not None else "dam-break"
+    path = scenes.resolve(scene)
     if path is None:
-        builder, run, _ = scenes.BUILTIN[args.scene]
-        return builder(**overrides), dict(run), args.scene
-    import tomllib
-
-    text = path.read_text()
-    try:
-        spec = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise scenes.SceneError(f"{path}: {e}") from None
-    spec.setdefault("world", {}).update(overrides)
+        builder, run, _ = scenes.BUILTIN[scene]
+        return builder(**overrides), dict(run), scene
+    spec, text = scenes.read_toml(path)
+    if isinstance(spec.get("world", {}), dict):
+        spec.setdefault("world", {}).update(overrides)
     world, run = scenes.build(spec, text, str(path))
     return world, run, path.stem
 
@@ -107,6 +141,8 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
     current state unless already there or off the cadence, then a frame after each advance()
     until finished(); Ctrl-C and a divergence end it with the output complete so far."""
     writer = io.writer(out, fmt, append=bool(args.resume), after=world.time)
+    for stale in RENDERED:  # an earlier run's animation, which these frames replace
+        (out / stale).unlink(missing_ok=True)
     (out / RUN_INFO).write_text(json.dumps({"scene": name, "format": fmt, **info}) + "\n")
     start = time.perf_counter()
     status, reason = 0, "done"
@@ -139,11 +175,11 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
             file=sys.stderr,
         )
         return 2
-    t_end = float(args.until if args.until is not None else run.get("until", 1.0))
-    frame_time = float(args.frame_time or run.get("frame_time") or t_end / 100)
-    if not (frame_time > 0 and math.isfinite(frame_time)):
-        print("sloshy run: --frame-time must be positive", file=sys.stderr)
+    t_end = _end_time(args, world, run)
+    if t_end is None:
         return 2
+    frame_time = args.frame_time if args.frame_time is not None else run.get("frame_time")
+    frame_time = float(frame_time if frame_time is not None else t_end / 100)
     print(
         f"sloshy {__version__}: {name}, {world.n_fluid} fluid and {world.n_boundary} wall "
         f"particles, {world.precision}, adaptive steps of at most {world.dt:g} "
@@ -163,10 +199,31 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
     )  # fmt: skip
 
 
+def _end_time(args, world: SphWorld, run: dict) -> float | None:
+    """The simulated time a run goes to (--until, else the scene's or the resumed run's end
+    time), or None after saying why there is nothing to run."""
+    until = float(args.until if args.until is not None else run.get("until", 1.0))
+    if until > world.time * (1 + 1e-12):
+        return until
+    if args.until is not None:
+        print(
+            f"sloshy run: --until {args.until:g} is not after the checkpoint's time "
+            f"{world.time:g}: give a later end time",
+            file=sys.stderr,
+        )
+    else:
+        print(
+            f"sloshy run: the run in this checkpoint is complete (t = {world.time:g}): give "
+            "--until T or --steps N to continue it",
+            file=sys.stderr,
+        )
+    return None
+
+
 def cmd_run(args) -> int:
     try:
         world, run, name = _load_scene(args)
-    except scenes.SceneError as e:
+    except (scenes.SceneError, OSError) as e:
         print(f"sloshy run: {e}", file=sys.stderr)
         return 2
     out = Path(args.out or (Path(args.resume).parent if args.resume else Path("runs") / name))
@@ -189,18 +246,22 @@ def cmd_run(args) -> int:
             file=sys.stderr,
         )
         return 2
-    if args.steps is not None:
-        end_step = world.steps + args.steps
+    # --steps or --until, else the scene's [run] steps or until; a resumed run goes on to
+    # the end time of the run it continues
+    steps = args.steps if args.steps is not None else None
+    if steps is None and args.until is None:
+        steps = run.get("steps")
+    if steps is not None:
+        end_step = world.steps + int(steps)
     else:
-        # a resumed run goes on to --until, or to the end time of the run it continues
-        until = args.until if args.until is not None else run.get("until", 1.0)
-        end_step = world.steps + max(0, round((float(until) - world.time) / world.dt))
+        until = _end_time(args, world, run)
+        if until is None:
+            return 2
+        end_step = world.steps + max(0, round((until - world.time) / world.dt))
     total = end_step - world.steps
     t_end = world.time + total * world.dt
-    every = int(args.every or run.get("every") or max(1, round(total / 100)))
-    if every < 1:
-        print("sloshy run: --every must be at least 1", file=sys.stderr)
-        return 2
+    every = args.every if args.every is not None else run.get("every")
+    every = int(every if every is not None else max(1, round(total / 100)))
     print(
         f"sloshy {__version__}: {name}, {world.n_fluid} fluid and {world.n_boundary} wall "
         f"particles, {world.precision}, {total} steps of {world.dt:g} to t = {t_end:g}, "
@@ -349,30 +410,65 @@ def cmd_info(args) -> int:
     return 0
 
 
+def cmd_summary(args) -> int:
+    """Runs the default dam break without writing anything and prints a summary."""
+    import numpy as np
+
+    world = scenes.dam_break(
+        wall_layers=args.wall_layers, precision=args.precision, threads=args.threads
+    )
+    steps = round(args.time / world.dt)
+    print(f"sloshy {__version__}: dam break, 48 x 32 tank, 16 x 16 fluid block, {args.precision}")
+    print(f"particles      {world.n_fluid} fluid, {world.n_boundary} boundary")
+    start = time.perf_counter()
+    status = 0
+    try:
+        world.step(steps)
+    except DivergenceError as e:
+        print(f"diverged       {e}")
+        status = 1
+    wall = time.perf_counter() - start
+    x = world.positions
+    x0, y0, x1, y1 = world.domain
+    inside = int(np.sum((x[:, 0] >= x0) & (x[:, 0] <= x1) & (x[:, 1] >= y0) & (x[:, 1] <= y1)))
+    rate = world.n_fluid * world.steps / wall / 1e6 if wall > 0 else float("nan")
+    print(f"steps          {world.steps} of dt = {world.dt:g}")
+    print(f"simulated time {world.time:.4g} s")
+    print(f"wall time      {wall:.2f} s ({rate:.2f} M fluid particle-steps/s)")
+    print(f"max density error {100 * world.max_density_error():.3f} % (compression)")
+    print(f"inside tank    {inside} of {world.n_fluid} fluid particles")
+    return status
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="sloshy", description="2D SPH fluid simulation.")
+    ap = argparse.ArgumentParser(
+        prog="sloshy",
+        description="2D SPH fluid simulation (also `python -m sloshy`).",
+    )
+    ap.add_argument("--version", action="version", version=f"sloshy {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scene, write frames, render an animation")
     r.add_argument(
         "scene",
         nargs="?",
-        default="dam-break",
-        help=f"a built-in scene ({', '.join(scenes.describe_scenes())}) or a TOML file",
+        default=None,
+        help=f"a built-in scene ({', '.join(scenes.describe_scenes())}) or a TOML file "
+        "(default dam-break; none with --resume, which continues the checkpoint's scene)",
     )
     g = r.add_mutually_exclusive_group()
-    g.add_argument("--until", type=float, help="simulated end time")
-    g.add_argument("--steps", type=int, help="number of steps")
-    r.add_argument("--every", type=int, help="steps between frames (default: ~100 frames)")
+    g.add_argument("--until", type=POSITIVE_FLOAT, help="simulated end time")
+    g.add_argument("--steps", type=POSITIVE_INT, help="number of steps")
+    r.add_argument("--every", type=POSITIVE_INT, help="steps between frames (default: ~100 frames)")
     r.add_argument(
         "--frame-time",
-        type=float,
+        type=POSITIVE_FLOAT,
         help="simulated time between frames, for time_step='adaptive' (default: until / 100)",
     )
     r.add_argument("--out", help="output folder (default runs/<scene>)")
     r.add_argument("--format", choices=io.FORMATS, help="frame format (default vtk)")
     r.add_argument("--precision", choices=["f64", "f32"])
-    r.add_argument("--threads", type=int)
+    r.add_argument("--threads", type=POSITIVE_INT, help="worker threads (default: all cores)")
     r.add_argument("--resume", help="continue from a checkpoint.npz")
     r.add_argument("--color", default="speed", choices=["speed", "pressure", "density"])
     r.add_argument("--no-render", action="store_true", help="do not render an animation")
@@ -382,14 +478,14 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("dir")
     d.add_argument("--color", default="speed", choices=["speed", "pressure", "density"])
     d.add_argument("--output", help="animation path, .gif (default) or .mp4 (needs ffmpeg)")
-    d.add_argument("--fps", type=int, default=20)
+    d.add_argument("--fps", type=POSITIVE_INT, default=20)
     d.set_defaults(func=cmd_render)
 
     s = sub.add_parser("sweep", help="run a parameter sweep on Dask")
     s.add_argument("file")
     s.add_argument("--out", help="table path (.csv or .parquet)")
     s.add_argument("--scheduler", help="address of a Dask scheduler (default: a local cluster)")
-    s.add_argument("--workers", type=int, help="local cluster size")
+    s.add_argument("--workers", type=POSITIVE_INT, help="local cluster size")
     s.set_defaults(func=cmd_sweep)
 
     c = sub.add_parser("scenes", help="list the built-in scenes, or print one's scene file")
@@ -410,6 +506,21 @@ def main(argv: list[str] | None = None) -> int:
 
     i = sub.add_parser("info", help="versions, threads, precision support")
     i.set_defaults(func=cmd_info)
+
+    m = sub.add_parser(
+        "summary",
+        help="run the default dam break without writing output and print a summary",
+        description="Run the default dam break (a 16 x 16 block of fluid in a 48 x 32 tank) "
+        "without writing output, and print particles, steps, wall time, speed, the density "
+        "error and how many particles stayed in the tank.",
+    )
+    m.add_argument("--time", type=POSITIVE_FLOAT, default=10.0, help="simulated seconds (10)")
+    m.add_argument("--precision", choices=["f64", "f32"], default="f64")
+    m.add_argument("--threads", type=POSITIVE_INT, help="worker threads (default: all cores)")
+    m.add_argument(
+        "--wall-layers", type=POSITIVE_INT, help="wall particle layers (default: cover 2h)"
+    )
+    m.set_defaults(func=cmd_summary)
 
     args = ap.parse_args(argv)
     return args.func(args)

@@ -419,7 +419,7 @@ BUILTIN = {
     "dam-break": (
         lambda **kw: dam_break(**kw),
         {"until": 10.0, "every": 100},
-        "the seed's dam break: a 16 x 16 column in a 48 x 32 tank, 10 s",
+        "dam break: a 16 x 16 column collapses in a 48 x 32 tank, 10 s",
     ),
     "hydrostatic": (
         lambda **kw: hydrostatic_tank(24, 16, 8, ramp_time=1.0, **kw),
