@@ -420,3 +420,51 @@ def test_resume_refuses_a_scene_and_an_earlier_end(tmp_path, capsys):
     damaged.write_bytes(b"not a checkpoint")
     assert main(["run", "--resume", str(damaged)]) == 2
     assert f"{damaged}: damaged checkpoint" in capsys.readouterr().err
+
+
+def _sweep_file(tmp_path, text: str):
+    (tmp_path / "s.toml").write_text(SCENE)
+    p = tmp_path / "sweep.toml"
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('[sweep]\nscene = "s.toml"\nstep = 40\n',
+         r"sweep\.toml:3: sweep\.step: unknown key; known: scene, until, steps, out"),
+        ('[sweep]\nscene = "s.toml"\nevery = 0\n', r"sweep\.toml:3: sweep\.every: must be"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"world.viscosty" = [0.0, 0.1]\n',
+         r"sweep\.toml:4: grid\.world\.viscosty: unknown key 'viscosty' of \[world\]; known: "),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"fluid[3].size" = [2, 2]\n',
+         r"sweep\.toml:4: runs\[0\]\.fluid\[3\]\.size: there is no fluid\[3\]"),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"fluid.size" = [2, 2]\n',
+         r"runs\[0\]\.fluid\.size: \[\[fluid\]\] entries are numbered"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"run.until" = [1, 2]\n',
+         r"grid\.run\.until: unknown section 'run'"),
+        ('[sweep]\nscene = "dam-break"\n[grid]\n"world.res" = [48]\n',
+         r"grid\.world\.res: unknown argument of dam-break; known: .*res_x"),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"world.h" = 0.5\n[[runs]]\n"world.h" = -1\n',
+         r"sweep\.toml:6: runs\[1\]\.world\.h: must be positive"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"world.solver" = ["wcsph", "dsph"]\n',
+         r"sweep\.toml:4: grid\.world\.solver: .*dsph"),
+        ('[sweep]\nscene = "s.toml"\n[scan]\n', r"sweep\.toml:3: unknown section\(s\) scan"),
+    ],
+)  # fmt: skip
+def test_sweep_keys_are_checked_before_any_run(tmp_path, text, message):
+    """A typo in a sweep file is one error up front, naming the file, line and known keys,
+    not a failed row per run (configs() runs before the cluster starts)."""
+    from sloshy.sweep import configs
+
+    with pytest.raises(scenes.SceneError, match=message):
+        configs(_sweep_file(tmp_path, text))
+
+
+def test_sweep_runs_use_the_scene_run_section(tmp_path):
+    from sloshy.sweep import configs
+
+    cfgs, _ = configs(_sweep_file(tmp_path, '[sweep]\nscene = "s.toml"\n'))
+    assert [(c["until"], c["steps"], c["every"]) for c in cfgs] == [(0.5, None, 250)]
+    cfgs, _ = configs(_sweep_file(tmp_path, '[sweep]\nscene = "s.toml"\nsteps = 7\n'))
+    assert [(c["steps"], c["every"]) for c in cfgs] == [(7, 250)]

@@ -19,7 +19,7 @@ from ._core import SphWorld, sample_box_walls, sample_lattice, sample_polygon, s
 
 __all__ = [
     "BUILTIN",
-
+    "BUILTIN_ARGS",
     "SceneError",
     "build",
     "dam_break",
@@ -198,7 +198,8 @@ class _Locator:
         if start is None:
             return f"{self.name}: "
         if key is not None:
-            key_re = re.compile(r"^\s*" + re.escape(key) + r"\s*=")
+            # a bare key or a quoted one ("world.h" = ... in a sweep file)
+            key_re = re.compile(r"^\s*([\"']?)" + re.escape(key) + r"\1\s*=")
             for n in range(start + 1, len(self.lines)):
                 if re.match(r"^\s*\[", self.lines[n]):
                     break
@@ -422,10 +423,16 @@ BUILTIN = {
         "dam break: a 16 x 16 column collapses in a 48 x 32 tank, 10 s",
     ),
     "hydrostatic": (
-        lambda **kw: hydrostatic_tank(24, 16, 8, ramp_time=1.0, **kw),
+        lambda **kw: hydrostatic_tank(24, 16, 8, **{"ramp_time": 1.0, **kw}),
         {"until": 5.0, "every": 100},
         "a 24 x 16 tank filled 8 deep, gravity ramped in over 1 s, 5 s",
     ),
+}
+
+#: The keyword arguments each built-in scene takes besides SphWorld's.
+BUILTIN_ARGS = {
+    "dam-break": ("res_x", "res_y", "fluid_width", "fluid_height", "wall_layers"),
+    "hydrostatic": ("wall_layers",),
 }
 
 _SCENE_FILES = Path(__file__).parent / "scene_files"

@@ -4,11 +4,13 @@ A sweep file names a scene (a built-in name or a scene file) and the parameters 
 
     [sweep]
     scene = "dam-break"          # a built-in scene, or "my_scene.toml" (relative to this file)
-    until = 1.0                  # simulated time per run (or steps = N)
+    until = 1.0                  # simulated time per run (or steps = N; default: the scene's
+                                 #   [run] until or steps, else 1.0)
     out = "sweep.csv"            # the table, one row per run (.csv, or .parquet with pyarrow)
     workers = 2                  # size of the embedded local cluster (default: the cores)
     frames = "data"              # optional: each run writes its frames to data/run_00000/ ...
-    every = 100                  #   every this many steps (with frames)
+    every = 100                  #   every this many steps (with frames; or frame_time = T,
+                                 #   simulated time, for time_step = "adaptive")
     format = "npz"               #   as npz (default), hdf5 or vtk
     # scheduler = "tcp://host:8786"   # or run on an existing Dask cluster
 
@@ -20,11 +22,12 @@ A sweep file names a scene (a built-in name or a scene file) and the parameters 
     "world.dt" = 2.5e-4
 
 Keys are "section.key" for scene files ("world.h", "fluid[0].size") and "world.key" for the
-built-in scenes (their keyword arguments). Every run reports particles, steps, simulated and
-wall time and summary numbers of its final state; a failed run gets its error in the row and
-does not stop the others. With `frames`, a sweep generates a data set: one directory of
-frames per run (positions, velocities, density, pressure, kind and time, see sloshy.io),
-listed in the table's `frames` column.
+built-in scenes (their keyword arguments). Every key of the sweep file is checked before any
+run starts: an unknown one is an error naming the file, line and the known keys. Every run
+reports particles, steps, simulated and wall time and summary numbers of its final state; a
+failed run gets its error in the row and does not stop the others. With `frames`, a sweep
+generates a data set: one directory of frames per run (positions, velocities, density,
+pressure, kind and time, see sloshy.io), listed in the table's `frames` column.
 """
 
 from __future__ import annotations
@@ -32,14 +35,42 @@ from __future__ import annotations
 import copy
 import csv
 import itertools
+import math
 import re
 import sys
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
-from .scenes import BUILTIN, SceneError, build, resolve
+from ._core import SphWorld
+from .scenes import (
+    _KEYS,
+    BUILTIN,
+    BUILTIN_ARGS,
+    SECTIONS,
+    SceneError,
+    _Locator,
+    _world_keys,
+    build,
+    read_toml,
+    resolve,
+)
+
+#: The keys of a sweep file's [sweep] section.
+SWEEP_KEYS = {
+    "scene": "a built-in scene or a scene file (relative to the sweep file)",
+    "until": "simulated time of each run (default: the scene's [run], else 1.0)",
+    "steps": "steps of each run, instead of until",
+    "out": "the table: a .csv or .parquet path (default sweep.csv)",
+    "workers": "size of the embedded local Dask cluster (default: the cores)",
+    "scheduler": "address of a Dask scheduler to run on instead",
+    "frames": "folder of a data set: each run writes its frames to FRAMES/run_00000/, ...",
+    "every": "steps between frames",
+    "frame_time": 'simulated time between frames (time_step = "adaptive")',
+    "format": "frame format: npz (default), hdf5 or vtk",
+}
+#: Scene-file sections whose entries are tables in an array ([[fluid]]): keys need an index.
+_ARRAYS = ("box", "wall", "polygon", "fluid")
 
 
 def _set(spec: dict, key: str, value: Any) -> None:
@@ -75,6 +106,7 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
         for k, v in config["overrides"].items():
             _set(spec, k, v)
         spec.setdefault("world", {}).setdefault("threads", 1)
+        spec.pop("run", None)  # the sweep's own until, steps and frames apply
         world, _ = build(spec, name=config["scene_name"])
     # the pre-flight checks, run here (thread-safe, unlike catching warnings) into the row
     row["warnings"] = "; ".join(code for code, _ in world.check())
@@ -87,8 +119,11 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
 
     def advance(k: int, frame: int, frames: int) -> None:
         # fixed dt: k steps; adaptive dt: up to the frame's time (steps vary in size)
-        if adaptive:
-            world.step_until(float(config["until"]) * frame / frames)
+        until = float(config["until"])
+        if adaptive and config.get("frame_time"):
+            world.step_until(min(until, frame * config["frame_time"]))
+        elif adaptive:
+            world.step_until(until * frame / frames)
         else:
             world.step(k)
 
@@ -99,6 +134,8 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
         row["frames"] = str(frames)
         every = int(config.get("every") or max(1, total // 100))
         n_frames = -(-total // every)
+        if adaptive and config.get("frame_time"):
+            n_frames = max(1, math.ceil(float(config["until"]) / config["frame_time"] - 1e-9))
         with io.writer(frames, config.get("format", "npz")) as out:
             out.write(world)
             done = 0
@@ -140,55 +177,145 @@ def run_one(config: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def configs(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """The run configurations of a sweep file, and its [sweep] section."""
-    path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as e:
-        raise SceneError(f"{path}: {e}") from None
-    sweep = dict(doc.get("sweep", {}))
+def _check_sweep(sweep: Any, where: _Locator, path: Path) -> dict[str, Any]:
+    """The [sweep] section, checked: every key known, every value usable."""
+    from .io import FORMATS
+
+    if not isinstance(sweep, dict):
+        raise SceneError(f"{path}: [sweep] must be a table")
     if "scene" not in sweep:
         raise SceneError(f"{path}: [sweep] needs scene = a built-in name or a scene file")
+    for key, value in sweep.items():
+        at = f"{where.where('sweep', None, key)}sweep.{key}"
+        if key not in SWEEP_KEYS:
+            raise SceneError(f"{at}: unknown key; known: {', '.join(SWEEP_KEYS)}")
+        if key in ("until", "frame_time"):
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+            if not (ok and math.isfinite(value) and value > 0):
+                raise SceneError(f"{at}: must be a positive number (simulated time), got {value!r}")
+        elif key in ("steps", "every", "workers"):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise SceneError(f"{at}: must be a whole number >= 1, got {value!r}")
+        elif key == "format" and value not in FORMATS:
+            raise SceneError(f"{at}: must be one of {', '.join(FORMATS)}, got {value!r}")
+        elif key in ("scene", "out", "frames", "scheduler") and not isinstance(value, str):
+            raise SceneError(f"{at}: must be a string, got {value!r}")
+    if "until" in sweep and "steps" in sweep:
+        raise SceneError(f"{where.where('sweep', None, 'steps')}sweep.steps: give until or steps")
+    if not str(sweep.get("out", ".csv")).endswith((".csv", ".parquet")):
+        raise SceneError(
+            f"{where.where('sweep', None, 'out')}sweep.out: must end in .csv or .parquet"
+        )
+    return dict(sweep)
+
+
+def _check_key(key: str, builtin: str | None, spec: dict | None) -> str | None:
+    """What is wrong with parameter name `key` for this scene (None: nothing)."""
+    m = re.fullmatch(r"(\w+)(?:\[(\d+)\])?\.(\w+)", key)
+    if not m:
+        return "is not of the form section.key or section[i].key"
+    section, index, name = m.group(1), m.group(2), m.group(3)
+    if builtin is not None:
+        known = sorted(_world_keys() | set(BUILTIN_ARGS[builtin]))
+        if section != "world" or index is not None:
+            return f"built-in scene {builtin} takes world.<argument> parameters only"
+        if name not in known:
+            return f"unknown argument of {builtin}; known: {', '.join(known)}"
+        return None
+    sections = [s for s in SECTIONS if s != "run"]
+    if section not in sections:
+        return (
+            f"unknown section {section!r}; known: {', '.join(sections)} (the runs' length, "
+            "frames and format are the [sweep] section's)"
+        )
+    known = sorted(_world_keys() if section == "world" else _KEYS[section])
+    if name not in known:
+        return f"unknown key {name!r} of [{section}]; known: {', '.join(known)}"
+    if section in _ARRAYS:
+        entries = (spec or {}).get(section, [])
+        entries = [entries] if isinstance(entries, dict) else entries
+        if index is None:
+            return f"[[{section}]] entries are numbered: {section}[0].{name}, ..."
+        if int(index) >= len(entries):
+            return f"there is no {section}[{index}] in the scene ({len(entries)} entries)"
+    elif index is not None:
+        return f"[{section}] is one table: {section}.{name}"
+    return None
+
+
+def configs(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The run configurations of a sweep file, and its [sweep] section. Every key and every
+    world parameter of every run is checked here, before any run starts: a mistake is one
+    SceneError naming the file, line and key, not a failed row per run."""
+    path = Path(path)
+    doc, text = read_toml(path)
+    where = _Locator(text, str(path))
     unknown = set(doc) - {"sweep", "grid", "runs"}
     if unknown:
-        raise SceneError(f"{path}: unknown section(s) {', '.join(sorted(unknown))}")
-    scene = str(sweep["scene"])
+        raise SceneError(
+            f"{where.where(sorted(unknown)[0], None, None)}unknown section(s) "
+            f"{', '.join(sorted(unknown))}; known: sweep, grid, runs"
+        )
+    sweep = _check_sweep(doc.get("sweep", {}), where, path)
+    scene = sweep["scene"]
     builtin, spec = None, None
     scene_path = resolve(scene, path.parent)
     if scene_path is None:
         builtin = scene
+        run = dict(BUILTIN[scene][1])
+        world_params: dict[str, Any] = {}
     else:
-        text = scene_path.read_text()
-        try:
-            spec = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise SceneError(f"{scene_path}: {e}") from None
-        build(spec, text, str(scene_path))  # validate once, up front
-    from .io import FORMATS
-
-    if sweep.get("format", "npz") not in FORMATS:
-        raise SceneError(
-            f"{path}: sweep.format must be one of {', '.join(FORMATS)}, got {sweep['format']!r}"
-        )
-    if sweep.get("every") is not None and (
-        not isinstance(sweep["every"], int) or sweep["every"] < 1
-    ):
-        raise SceneError(f"{path}: sweep.every must be a positive integer")
+        spec, scene_text = read_toml(scene_path)
+        _, run = build(spec, scene_text, str(scene_path))  # validate once, up front
+        world_params = dict(spec.get("world", {}))
+    # the runs' length and frames: the sweep's, else the scene's own [run]
+    if "until" in sweep or "steps" in sweep:
+        run.pop("until", None)
+        run.pop("steps", None)
+    run |= {k: sweep[k] for k in ("until", "steps", "every", "frame_time") if k in sweep}
     grid = doc.get("grid", {})
+    runs = doc.get("runs", [])
+    if not isinstance(grid, dict):
+        raise SceneError(f"{where.where('grid', None, None)}[grid] must be a table")
+    if not isinstance(runs, list) or not all(isinstance(r, dict) for r in runs):
+        raise SceneError(f"{where.where('runs', None, None)}runs must be tables ([[runs]])")
     for k, v in grid.items():
         if not isinstance(v, list) or not v:
-            raise SceneError(f"{path}: grid.{k} must be a non-empty list of values")
+            raise SceneError(f"{where.where('grid', None, k)}grid.{k} must be a non-empty list")
+    located = [(k, where.where("grid", None, k), f"grid.{k}") for k in grid]
+    located += [
+        (k, where.where("runs", i, k), f"runs[{i}].{k}") for i, r in enumerate(runs) for k in r
+    ]
+    for key, at, label in located:
+        problem = _check_key(key, builtin, spec)
+        if problem is not None:
+            raise SceneError(f"{at}{label}: {problem}")
     combos = [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
-    if not grid:
-        combos = []
-    combos += [dict(r) for r in doc.get("runs", [])]
+    origin = [None] * len(combos) + list(range(len(runs)))
+    combos += [dict(r) for r in runs]
     if not combos:
-        combos = [{}]
+        combos, origin = [{}], [None]
     out = []
-    for i, overrides in enumerate(combos):
-        if builtin is not None and any(not k.startswith("world.") for k in overrides):
-            raise SceneError(f"{path}: built-in scenes take world.<argument> parameters only")
+    for i, (overrides, from_runs) in enumerate(zip(combos, origin, strict=True)):
+        # the world's arguments of this run, checked without building its particles
+        params = world_params | {
+            k.split(".", 1)[1]: v
+            for k, v in overrides.items()
+            if k.startswith("world.") and k.split(".", 1)[1] not in BUILTIN_ARGS.get(scene, ())
+        }
+        try:
+            SphWorld(**params)
+        except (TypeError, ValueError) as e:
+            name = str(e).split(":")[0]
+            key, detail = f"world.{name}", str(e).removeprefix(f"{name}: ")
+            if key not in overrides:  # a combination of arguments
+                given = ", ".join(f"{k} = {v!r}" for k, v in overrides.items())
+                at, label, detail = f"{path}: ", f"run {i} ({given})", str(e)
+            elif from_runs is None:
+                at, label = where.where("grid", None, key), f"grid.{key}"
+            else:
+                at, label = where.where("runs", from_runs, key), f"runs[{from_runs}].{key}"
+            raise SceneError(f"{at}{label}: {detail}") from None
         out.append(
             {
                 "run": i,
@@ -196,12 +323,13 @@ def configs(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                 "spec": spec,
                 "scene_name": str(scene),
                 "overrides": overrides,
-                "until": sweep.get("until", 1.0),
-                "steps": sweep.get("steps"),
+                "until": run.get("until", 1.0),
+                "steps": run.get("steps"),
                 "frames": str((path.parent / sweep["frames"]).resolve())
                 if sweep.get("frames")
                 else None,
-                "every": sweep.get("every"),
+                "every": run.get("every"),
+                "frame_time": run.get("frame_time"),
                 "format": sweep.get("format", "npz"),
             }
         )
