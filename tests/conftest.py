@@ -1,8 +1,11 @@
 """Shared helpers and hypothesis profiles.
 
-Profiles: hypothesis's built-in "ci" profile is loaded when CI is set (derandomized, no
-deadline); heavy tests also bound their own example counts so that .ci/run stays well within
-its budget on 2 cores. SLOSHY_HYPOTHESIS=thorough runs ten times more examples.
+Profiles, chosen here explicitly (never left to hypothesis' own handling of CI):
+SLOSHY_HYPOTHESIS=ci (what .ci/run sets; also the default where CI is set) is derandomized
+(the same examples every run), without deadline and with at most CI_MAX_EXAMPLES examples for
+tests that set no budget of their own; heavy tests also bound their own example counts so that
+.ci/run stays well within its budget on 2 cores. SLOSHY_HYPOTHESIS=thorough runs ten times more
+examples.
 """
 
 from __future__ import annotations
@@ -14,17 +17,27 @@ from hypothesis import HealthCheck, settings
 
 import sloshy
 
+CI_MAX_EXAMPLES = 50
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    deadline=None,
+    max_examples=CI_MAX_EXAMPLES,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 settings.register_profile(
     "thorough",
     max_examples=1000,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
-if os.environ.get("SLOSHY_HYPOTHESIS") == "thorough":
-    settings.load_profile("thorough")
+PROFILE = os.environ.get("SLOSHY_HYPOTHESIS") or ("ci" if os.environ.get("CI") else None)
+if PROFILE is not None:
+    settings.load_profile(PROFILE)  # an unknown name raises InvalidArgument
 
 # Example budgets of the property tests (multiplied by 10 in the thorough profile).
-SCALE = 10 if os.environ.get("SLOSHY_HYPOTHESIS") == "thorough" else 1
+SCALE = 10 if PROFILE == "thorough" else 1
 
 
 def examples(n: int) -> int:

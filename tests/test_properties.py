@@ -3,17 +3,41 @@ discretisation guarantees (DESIGN.md section 1), and the determinism contract.""
 
 from __future__ import annotations
 
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 import sloshy
-from conftest import examples, jittered_block
+from conftest import CI_MAX_EXAMPLES, examples, jittered_block
 
 seeds = st.integers(0, 2**32 - 1)
 sizes = st.integers(2, 9)
 jitters = st.floats(0.0, 0.45)
 precisions = st.sampled_from(["f64", "f32"])
+DX = 0.5
+EPS = {"f64": float(np.finfo(np.float64).eps), "f32": float(np.finfo(np.float32).eps)}
+
+
+@st.composite
+def particle_sets(draw, max_side: int = 8, jitter: float = 0.3) -> np.ndarray:
+    """An nx x ny lattice of spacing DX, each particle moved by up to jitter * DX: the sizes and
+    every offset drawn by hypothesis, so that a failure shrinks towards a small, plain lattice."""
+    nx, ny = draw(st.integers(2, max_side)), draw(st.integers(2, max_side))
+    offsets = draw(hnp.arrays(np.float64, (nx * ny, 2), elements=st.floats(-jitter, jitter)))
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="xy")
+    return (np.stack([i.ravel(), j.ravel()], axis=1) + 0.5 + offsets) * DX
+
+
+def velocity_sets(n: int, speed: float = 2.0):
+    return hnp.arrays(np.float64, (n, 2), elements=st.floats(-speed, speed))
 
 
 def brute_force_pairs(x: np.ndarray, radius) -> set[tuple[int, int]]:
@@ -90,19 +114,121 @@ def test_seed_viscosity_form_is_not_antisymmetric():
     assert drift > 1e-6 * scale
 
 
-@settings(max_examples=examples(15))
-@given(seed=seeds, nx=sizes, ny=sizes, walls=st.booleans(), precision=precisions)
-def test_mass_is_conserved_exactly(seed, nx, ny, walls, precision):
-    rng = np.random.default_rng(seed)
-    w = sloshy.SphWorld(preflight="off", precision=precision)
+@settings(max_examples=examples(25))
+@given(data=st.data(), walls=st.booleans(), precision=precisions)
+def test_no_particle_is_created_lost_or_reordered(data, walls, precision):
+    """Row k is particle k, every step: the count stays, and each row moves exactly as
+    symplectic Euler moves it, x' = x + dt v' with its own new velocity v', up to the round-off
+    of that update (a relative eps on dt v' and half an ulp of x on each side). A particle
+    created, lost or put in another row breaks this by a fraction of a spacing, 100 times more
+    than dt |v'| here."""
+    x = data.draw(particle_sets())
+    v = data.draw(velocity_sets(len(x)))
+    # c0 = 40 (Mach ~ 0.05): jittered starts relax without blowing up
+    w = sloshy.SphWorld(preflight="off", precision=precision, sound_speed=40.0)
     if walls:
-        w.add_boundary(sloshy.sample_box_walls((-1.0, -1.0), (nx * 0.5 + 2, 12.0), 0.5, 2))
-    w.add_fluid(jittered_block(rng, nx, ny, 0.5, 0.2))
-    n, m = w.n_fluid, w.total_mass()
-    for _ in range(4):
-        w.step(50)
-        assert w.n_fluid == n and w.total_mass() == m
-        assert w.positions.shape == (n, 2) and np.isfinite(w.positions).all()
+        width = DX * math.ceil((x[:, 0].max() + 2.5) / DX)  # the inner face dx past the fluid
+        w.add_boundary(sloshy.sample_box_walls((-1.0, -1.0), (width, 12.0), DX, 2))
+    w.add_fluid(x, v)
+    n, eps = len(x), EPS[precision]
+    for _ in range(20):
+        x0 = w.positions
+        w.step()
+        x1, v1 = w.positions, w.velocities
+        assert w.n_fluid == n and x1.shape == v1.shape == (n, 2)
+        assert np.isfinite(x1).all()
+        bound = w.dt * np.abs(v1) * (1 + 4 * eps) + 2 * eps * (np.abs(x0) + np.abs(x1)) + 1e-300
+        assert (np.abs(x1 - x0) <= bound).all(), np.abs(x1 - x0) / bound
+
+
+@settings(max_examples=examples(25))
+@given(
+    data=st.data(),
+    kernel=st.sampled_from(["cubic_spline", "wendland_c2", "quintic_spline"]),
+    delta=st.sampled_from([0.1, 0.2, 1.0]),
+)
+def test_density_diffusion_is_conservative(data, kernel, delta):
+    """delta-SPH's density diffusion D_i = c sum_j psi_ij F_ij V_j, with psi_ij antisymmetric
+    and F_ij symmetric, only moves density between particles: sum_i V_i D_i = 0 (V_i = m /
+    rho_i). At rest and without gravity the continuity term m sum_j v_ij . grad W_ij is exactly
+    zero, so one step changes each density by dt D_i alone, and sum_i V_i (rho_i' - rho_i)
+    vanishes up to round-off. Its bound: rho_i' = rho_i + dt D_i is rounded once (eps / 2
+    |rho_i'|), and the rounding of D_i's own sum is a few eps |dt D_i|, smaller since
+    |dt D_i| < rho_i; 8 eps sum_i V_i rho_i' (8 eps times the fluid's mass) covers both with
+    room. A non-conservative term (V_i for V_j, a psi that is not antisymmetric) leaves a
+    fraction of sum_i V_i |rho_i' - rho_i| itself, which the last line requires to be far above
+    the bound."""
+    x = data.draw(particle_sets())
+    # densities alternating by +-40 along the rows, plus up to 10 drawn: neighbours always
+    # differ, so there is density to diffuse
+    jitter = data.draw(hnp.arrays(np.float64, len(x), elements=st.floats(-10.0, 10.0)))
+    rho = 1000.0 + 40.0 * (-1.0) ** np.arange(len(x)) + jitter
+    w = sloshy.SphWorld(preflight="off", solver="delta_sph", kernel=kernel, gravity=(0.0, 0.0),
+                        sound_speed=40.0, density_diffusion=delta, spacing=DX)  # fmt: skip
+    w.add_fluid(x)
+    w.set_solver_state({"densities": rho})
+    r0 = w.densities
+    np.testing.assert_array_equal(r0, rho)
+    w.step()
+    r1 = w.densities
+    volume = w.mass / r0
+    moved = volume * (r1 - r0)  # dt V_i D_i
+    scale = float((volume * r1).sum())
+    assert abs(moved.sum()) <= 8 * EPS["f64"] * scale
+    assert np.abs(moved).sum() > 1e-7 * scale  # the diffusion did act
+
+
+def _cubic_spline(r: np.ndarray, h: float) -> np.ndarray:
+    """W(r) of the 2D cubic spline (DESIGN.md section 1), written out independently."""
+    q = r / h
+    sigma = 10.0 / (7.0 * math.pi * h * h)
+    inner = 1.0 - 1.5 * q**2 + 0.75 * q**3
+    outer = 0.25 * np.clip(2.0 - q, 0.0, None) ** 3
+    return sigma * np.where(q < 1.0, inner, outer)
+
+
+def _grid_sum_error(h: float, s: float) -> float:
+    """The largest relative error of the rectangle rule s^2 sum_k W(x_k - x_j) on a grid of
+    spacing s, over 8 x 8 offsets of the particle x_j within a grid cell: how far a probe-grid
+    integral of one particle's kernel can be from 1 (its exact integral)."""
+    k = np.arange(-math.ceil(2 * h / s) - 1, math.ceil(2 * h / s) + 2) * s
+    worst = 0.0
+    for a in np.arange(8) / 8 * s:
+        for b in np.arange(8) / 8 * s:
+            gx, gy = np.meshgrid(k + a, k + b)
+            worst = max(worst, abs(s * s * _cubic_spline(np.hypot(gx, gy), h).sum() - 1.0))
+    return worst
+
+
+@settings(max_examples=examples(8))
+@given(x=particle_sets(max_side=6, jitter=0.45))
+def test_summation_density_integrates_to_the_fluid_mass(x):
+    """The summation density is a field, rho(p) = sum_j m W(p - x_j), whose integral is
+    sum_j m (each kernel integrates to 1): the fluid's mass. It is read at the points p of a
+    probe grid of spacing s = h / 4 by placing a probe particle there (its own density is
+    m W(0) + rho(p)), the probes of one world more than a support radius apart so that they do
+    not see one another. The rectangle rule s^2 sum_p rho(p) then equals the mass up to the
+    grid's quadrature error of one kernel (computed from the kernel's formula alone, 1.4e-5
+    here); a missed neighbour, a wrong normalisation or a wrong mass is off by far more."""
+    h = DX
+    s, support = h / 4, 2 * h
+    stride = math.floor(support / s) + 1  # probes of one world stride * s > support apart
+    lo, hi = x.min(axis=0) - support - s, x.max(axis=0) + support + s
+    gx, gy = np.arange(lo[0], hi[0], s), np.arange(lo[1], hi[1], s)
+    w0 = 10.0 / (7.0 * math.pi * h * h)  # W(0) of the cubic spline
+    total, mass = 0.0, None
+    for a in range(stride):
+        for b in range(stride):
+            px, py = np.meshgrid(gx[a::stride], gy[b::stride])
+            probes = np.stack([px.ravel(), py.ravel()], axis=1)
+            w = sloshy.SphWorld(preflight="off", h=h, spacing=DX)
+            w.add_fluid(x)
+            rows = w.add_fluid(probes)
+            mass = w.mass
+            total += float((w.densities[rows] - mass * w0).sum())
+    fluid_mass = mass * len(x)
+    tol = 2 * _grid_sum_error(h, s) + 1e-12
+    assert abs(s * s * total - fluid_mass) <= tol * fluid_mass
 
 
 @settings(max_examples=examples(15))
@@ -241,3 +367,17 @@ def test_neighbour_lists_give_bitwise_equal_results(seed, nx, ny, precision):
     assert b.neighbor_lists and not a.neighbor_lists
     for name in ("positions", "velocities", "densities", "pressures"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("env", [{"SLOSHY_HYPOTHESIS": "ci"}, {"CI": "true"}])
+def test_the_ci_profile_is_loaded_explicitly(env):
+    """What .ci/run sets (SLOSHY_HYPOTHESIS=ci), or CI alone as CI services set it, loads this
+    suite's "ci" profile: derandomized, no deadline, bounded."""
+    base = {k: v for k, v in os.environ.items() if k not in ("CI", "SLOSHY_HYPOTHESIS")}
+    code = (
+        "import conftest, hypothesis; s = hypothesis.settings.default; "
+        "print(s.derandomize, s.deadline, s.max_examples)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parent, env=base | env,
+                         capture_output=True, text=True, check=True, timeout=60)  # fmt: skip
+    assert out.stdout.split() == ["True", "None", str(CI_MAX_EXAMPLES)]
