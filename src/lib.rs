@@ -3,10 +3,10 @@
 //! The core is pure Rust: [`World`] owns fluid and fixed boundary particles and advances them
 //! with the seed's method ([`solver::wcsph`]) or another [`solver`]. Modules, each owning one
 //! thing, in layer order (a module imports only from modules above it; `tests/layers.rs`
-//! enforces it): [`real`], [`aabb`], [`error`]; [`kernel`]; [`neighbors`]; [`particles`];
-//! [`params`]; [`eos`]; [`sph`]; [`boundary`]; [`solver`]; [`timestep`]; [`preflight`],
-//! [`diagnostics`], [`probes`]; [`world`]; [`sampling`]. The optional `python` feature adds the
-//! pyo3 bindings (module `sloshy._core`), which hold no physics.
+//! enforces it): [`real`], [`error`]; [`aabb`]; [`kernel`]; [`neighbors`]; [`particles`];
+//! [`sampling`]; [`params`]; [`eos`]; [`sph`]; [`boundary`]; [`solver`]; [`timestep`];
+//! [`preflight`], [`diagnostics`], [`probes`]; [`world`]. The optional `python` feature adds
+//! the pyo3 bindings (module `sloshy._core`), which hold no physics.
 
 pub mod aabb;
 pub mod boundary;

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -35,9 +38,12 @@ def test_seed_defaults():
     sigma = 10.0 / (7.0 * np.pi * 0.25)
     k = np.arange(-3, 4)
     q = np.hypot(*np.meshgrid(k, k)).ravel() * 0.5 / 0.5
-    w_sum = sigma * np.where(
-        q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0)
-    ).sum()
+    w_sum = (
+        sigma
+        * np.where(
+            q < 1, 1 - 1.5 * q**2 + 0.75 * q**3, np.where(q < 2, 0.25 * (2 - q) ** 3, 0.0)
+        ).sum()
+    )
     assert w.particle_mass == "lattice"
     assert w.mass == pytest.approx(1000.0 / w_sum, rel=1e-12)
     assert w.mass == pytest.approx(250.0 / 1.000864, rel=1e-5)  # the seed's lattice error
@@ -116,6 +122,59 @@ def test_step_counts_time_and_dt_can_change():
     w.dt = 1e-3
     w.step(10)
     assert w.steps == 20 and w.time == pytest.approx(10 * 5e-4 + 10 * 1e-3)
+
+
+def test_lowering_dt_in_a_run_in_progress_rechecks_only_the_time_step():
+    """The placement checks are for a scene's start: a run in progress whose particles have
+    come close (as a splash brings them) goes on after dt is lowered, even with
+    preflight="error"; a dt above the stability limit is still refused, and alone."""
+    w = sloshy.SphWorld(preflight="error", gravity=(0.0, 0.0), sound_speed=30.0)
+    w.add_fluid([[0.0, 0.0], [0.1, 0.0], [2.0, 0.0]])  # 0.2 dx apart: too close for a start
+    assert [code for code, _ in w.check()] == ["close_particles"]
+    with pytest.raises(sloshy.PreflightError):
+        w.step()
+    w.set_clock(100, 0.05)  # the same particles in a run in progress, as a checkpoint has them
+    w.step()
+    w.dt = 2.5e-4
+    w.step()
+    assert w.steps == 102
+    w.dt = 1.0  # far above the acoustic limit 0.5 / 30
+    with pytest.raises(sloshy.PreflightError) as e:
+        w.step()
+    assert [code for code, _ in e.value.findings] == ["dt_above_limit"]
+    assert w.steps == 102
+    # before the first step, a dt change re-runs every check
+    v = sloshy.SphWorld(preflight="error")
+    v.add_fluid([[0.0, 0.0], [0.1, 0.0]])
+    v.dt = 1e-4
+    with pytest.raises(sloshy.PreflightError, match="close"):
+        v.step()
+
+
+def test_describe_prints_numbers_without_round_off():
+    lo, g = -(0.1 + 0.05), -(9.7 + 0.1)
+    assert repr(lo) == "-0.15000000000000002" and repr(g) == "-9.799999999999999"
+    w = sloshy.SphWorld(domain=(lo, 0.0, 20.0, 10.0), gravity=(0.0, g))
+    w.add_fluid(sloshy.sample_lattice((1.0, 1.0), (2.0, 2.0), 0.5))
+    text = w.describe()
+    assert "domain: (-0.15, 0) .. (20, 10);" in text and "g = (0, -9.8)" in text
+    assert "0.15000000000000002" not in text and "9.799999999999999" not in text
+
+
+def test_import_sloshy_gives_its_submodules_and_errors():
+    """After a plain `import sloshy` (a fresh interpreter), the submodules are attributes and
+    SceneError is exported."""
+    code = (
+        "import sloshy; print(sloshy.io.read_frames.__module__, sloshy.checkpoint.load.__module__,"
+        " sloshy.render.render.__module__, sloshy.sweep.configs.__module__,"
+        " sloshy.SceneError is sloshy.scenes.SceneError)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["sloshy.io", "sloshy.checkpoint", "sloshy.render",
+                                  "sloshy.sweep", "True"]  # fmt: skip
+    assert "SceneError" in sloshy.__all__ and issubclass(sloshy.SceneError, ValueError)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        _ = sloshy.nope
 
 
 def test_diagnostics_match_their_definitions():

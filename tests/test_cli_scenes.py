@@ -90,6 +90,18 @@ def test_scene_file_builds_the_world(tmp_path):
             r"s\.toml:9: run\.steps_per_frame: unknown",
         ),
         (("h = 0.5", "h = 0.5 0.3"), r"s\.toml: .*line 3"),
+        (("until = 0.5", 'until = "x"'), r"s\.toml:8: run\.until: must be a positive number"),
+        (("until = 0.5", "until = -1"), r"s\.toml:8: run\.until: must be a positive number"),
+        (("every = 250", "every = 0"), r"s\.toml:9: run\.every: must be a whole number >= 1"),
+        (
+            ("every = 250", 'every = 250\nformat = "vtu"'),
+            r"s\.toml:10: run\.format: must be one of vtk, npz, hdf5, got 'vtu'",
+        ),
+        (
+            ("every = 250", "every = 250\nsteps = 10"),
+            r"s\.toml:10: run\.steps: give until or steps",
+        ),
+        (("every = 250", "frame_time = 0.1"), r"s\.toml:9: run\.frame_time: is for time_step"),
     ],
 )
 def test_scene_errors_name_the_key_and_line(tmp_path, change, message):
@@ -117,6 +129,8 @@ def test_run_writes_frames_checkpoint_and_animation(tmp_path, capsys):
                  "--no-render"]) == 0  # fmt: skip
     frames = io.read_frames(out)
     assert [f["step"] for f in frames] == [0, 100, 200, 300, 400, 500, 600]
+    # the animation of the first part would show other frames than the folder holds: gone
+    assert not (out / "animation.gif").exists() and not (out / "last_frame.png").exists()
     resumed = sloshy.SphWorld.load(out / "checkpoint.npz")
     straight = scenes.dam_break()
     straight.step(600)
@@ -327,3 +341,133 @@ def test_builtin_scene_files_list_print_and_run(tmp_path, capsys):
     assert main(["scenes", "no-such-scene"]) == 2
     assert main(["run", "no-such-scene"]) == 2
     assert "neither a built-in scene" in capsys.readouterr().err
+
+
+def test_run_section_steps_and_frame_time_are_used(tmp_path):
+    """[run] steps sets the run's length, [run] frame_time an adaptive run's frame spacing."""
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE.replace("until = 0.5\nevery = 250", "steps = 60\nevery = 20"))
+    assert main(["run", str(p), "--format", "npz", "--out", str(tmp_path / "f"),
+                 "--no-render"]) == 0  # fmt: skip
+    assert [f["step"] for f in io.read_frames(tmp_path / "f")] == [0, 20, 40, 60]
+    a = tmp_path / "a.toml"
+    a.write_text(ADAPTIVE_SCENE + "\n[run]\nuntil = 0.3\nframe_time = 0.1\n")
+    assert main(["run", str(a), "--format", "npz", "--out", str(tmp_path / "a"),
+                 "--no-render"]) == 0  # fmt: skip
+    times = [f["time"] for f in io.read_frames(tmp_path / "a")]
+    np.testing.assert_allclose(times, [0.0, 0.1, 0.2, 0.3], atol=1e-12)
+    # the command line still wins: --until over the file's steps
+    assert main(["run", str(p), "--until", "0.02", "--format", "npz", "--out",
+                 str(tmp_path / "g"), "--no-render"]) == 0  # fmt: skip
+    assert io.read_frames(tmp_path / "g")[-1]["step"] == 40
+
+
+def test_bad_scene_file_values_are_reported_not_raised(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE.replace("until = 0.5", 'until = "x"'))
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"sloshy run: {p}:8: run.until: must be a positive number")
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--threads", "0"], ["--every", "0"], ["--frame-time", "0"], ["--steps", "0"],
+     ["--until", "-1"], ["--every", "x"], ["--until", "nan"]],
+)  # fmt: skip
+def test_zero_and_negative_options_are_refused(tmp_path, capsys, args):
+    with pytest.raises(SystemExit) as e:
+        main(["run", "hydrostatic", "--out", str(tmp_path / "o"), *args])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {args[0]}: must be a" in err and "> 0, got" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_version_and_python_m_sloshy_are_the_command_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0 and capsys.readouterr().out == f"sloshy {sloshy.__version__}\n"
+    assert main(["scenes"]) == 0
+    listing = capsys.readouterr().out
+    for argv, expected in (
+        (["--version"], f"sloshy {sloshy.__version__}\n"),
+        (["scenes"], listing),
+    ):
+        out = subprocess.run([sys.executable, "-m", "sloshy", *argv], capture_output=True,
+                             text=True, check=True, timeout=60)  # fmt: skip
+        assert out.stdout == expected
+    text = subprocess.run([sys.executable, "-m", "sloshy", "--help"], capture_output=True,
+                          text=True, check=True, timeout=60).stdout  # fmt: skip
+    assert "summary" in text and "seed" not in text
+
+
+def test_resume_refuses_a_scene_and_an_earlier_end(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "hydrostatic", "--steps", "100", "--every", "50", "--out", str(out),
+                 "--no-render"]) == 0  # fmt: skip
+    ck = str(out / "checkpoint.npz")
+    before = [f["step"] for f in io.read_frames(out)]
+    capsys.readouterr()
+    # a scene named with --resume would be silently ignored: refused
+    assert main(["run", "obstacle", "--resume", ck]) == 2
+    assert "--resume continues the scene saved in its checkpoint" in capsys.readouterr().err
+    # an end before (or at) the checkpoint's time t = 0.05: nothing to run, refused
+    assert main(["run", "--resume", ck, "--until", "0.02"]) == 2
+    assert "--until 0.02 is not after the checkpoint's time 0.05" in capsys.readouterr().err
+    assert main(["run", "--resume", ck]) == 2  # the run it continues is complete
+    assert "complete (t = 0.05)" in capsys.readouterr().err
+    assert [f["step"] for f in io.read_frames(out)] == before  # the output is untouched
+    damaged = tmp_path / "bad.npz"
+    damaged.write_bytes(b"not a checkpoint")
+    assert main(["run", "--resume", str(damaged)]) == 2
+    assert f"{damaged}: damaged checkpoint" in capsys.readouterr().err
+
+
+def _sweep_file(tmp_path, text: str):
+    (tmp_path / "s.toml").write_text(SCENE)
+    p = tmp_path / "sweep.toml"
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('[sweep]\nscene = "s.toml"\nstep = 40\n',
+         r"sweep\.toml:3: sweep\.step: unknown key; known: scene, until, steps, out"),
+        ('[sweep]\nscene = "s.toml"\nevery = 0\n', r"sweep\.toml:3: sweep\.every: must be"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"world.viscosty" = [0.0, 0.1]\n',
+         r"sweep\.toml:4: grid\.world\.viscosty: unknown key 'viscosty' of \[world\]; known: "),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"fluid[3].size" = [2, 2]\n',
+         r"sweep\.toml:4: runs\[0\]\.fluid\[3\]\.size: there is no fluid\[3\]"),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"fluid.size" = [2, 2]\n',
+         r"runs\[0\]\.fluid\.size: \[\[fluid\]\] entries are numbered"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"run.until" = [1, 2]\n',
+         r"grid\.run\.until: unknown section 'run'"),
+        ('[sweep]\nscene = "dam-break"\n[grid]\n"world.res" = [48]\n',
+         r"grid\.world\.res: unknown argument of dam-break; known: .*res_x"),
+        ('[sweep]\nscene = "s.toml"\n[[runs]]\n"world.h" = 0.5\n[[runs]]\n"world.h" = -1\n',
+         r"sweep\.toml:6: runs\[1\]\.world\.h: must be positive"),
+        ('[sweep]\nscene = "s.toml"\n[grid]\n"world.solver" = ["wcsph", "dsph"]\n',
+         r"sweep\.toml:4: grid\.world\.solver: .*dsph"),
+        ('[sweep]\nscene = "s.toml"\n[scan]\n', r"sweep\.toml:3: unknown section\(s\) scan"),
+    ],
+)  # fmt: skip
+def test_sweep_keys_are_checked_before_any_run(tmp_path, text, message):
+    """A typo in a sweep file is one error up front, naming the file, line and known keys,
+    not a failed row per run (configs() runs before the cluster starts)."""
+    from sloshy.sweep import configs
+
+    with pytest.raises(scenes.SceneError, match=message):
+        configs(_sweep_file(tmp_path, text))
+
+
+def test_sweep_runs_use_the_scene_run_section(tmp_path):
+    from sloshy.sweep import configs
+
+    cfgs, _ = configs(_sweep_file(tmp_path, '[sweep]\nscene = "s.toml"\n'))
+    assert [(c["until"], c["steps"], c["every"]) for c in cfgs] == [(0.5, None, 250)]
+    cfgs, _ = configs(_sweep_file(tmp_path, '[sweep]\nscene = "s.toml"\nsteps = 7\n'))
+    assert [(c["steps"], c["every"]) for c in cfgs] == [(7, 250)]
