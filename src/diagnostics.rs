@@ -63,7 +63,7 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     ));
     line(format!(
         "particle mass: m0 = {} ({})",
-        r.mass,
+        num(r.mass),
         match p.particle_mass {
             ParticleMass::Lattice => "lattice: a full lattice at rest sums to rest_density",
             ParticleMass::Seed => "seed: rest_density dx^2",

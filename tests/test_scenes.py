@@ -99,8 +99,10 @@ def test_default_dam_break_runs_10_seconds_inside_the_tank():
     # inside the tank and off the walls' particle layers (half a spacing of tolerance)
     assert x[:, 0].min() > 0.75 and x[:, 0].max() < 47.25
     assert x[:, 1].min() > 0.75 and x[:, 1].max() < 31.25
-    # the column has collapsed: the front reached the far wall, the surface has come down
-    assert x[:, 0].max() > 40 and x[:, 1].max() < 24
+    # the column has collapsed: the front reached the far wall, and the bulk (all but the 1 %
+    # highest particles: a single splash may fly anywhere in the tank) is below the initial
+    # column's top, 16.75; spread over the 46.5-wide floor the 16 x 16 block is 5.5 deep
+    assert x[:, 0].max() > 40 and np.percentile(x[:, 1], 99) < 16.75
     # weakly compressible: the density error stays near the design's 1 % (eta)
     assert w.max_density_error() < 0.01
 

@@ -223,16 +223,12 @@ def test_stiffer_fluid_compresses_less(solver):
     assert worst[200] <= 2 * EPS_LATTICE, worst
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="library bug: a fluid at rest on its lattice starts at rho0 (1 + 8.6e-4) (m0 = rho0 "
-    "dx^2 ignores the kernel's lattice sum), an overpressure of rho0 c0^2 8.6e-4 that launches "
-    "the free surface at ~1e-3 c0: early speeds grow with c0 instead of converging",
-)
 @pytest.mark.parametrize("solver", ["wcsph", "delta_sph"])
 def test_stiffening_the_fluid_converges_to_the_incompressible_flow(solver):
     # Between Mach numbers 1/20 and 1/200 the flow at t = 0.02 s (before any impact) must agree
-    # to O(Ma): the largest speed may not grow by half.
+    # to O(Ma): the largest speed may not grow by half. (A strict xfail until the particle mass
+    # was normalised to the lattice: with the seed's m0 = rho0 dx^2 the fluid starts at
+    # rho0 (1 + 8.6e-4), an overpressure that launches the surface at ~1e-3 c0.)
     vmax = {}
     for ratio in (20, 200):
         w = small_dam(solver=solver, sound_speed=ratio * U_FALL, time_step="adaptive", dt=1.0)
@@ -551,11 +547,15 @@ def _assert_settled(w: sloshy.SphWorld, ke: np.ndarray, depth: float) -> None:
     """After 20k steps (10 s: 10 ramp times, thousands of acoustic crossings H / c0 = 3 ms)
     the tank is at rest: kinetic energy per particle below 1e-3 m g H, i.e. rms speeds under
     0.045 sqrt(g H), a few percent of a real sloshing mode's speed; and no growth since
-    (an instability grows, settling decays). The free surface is where the fluid was put:
+    (an instability grows exponentially: the least-squares trend of log KE over the last 80
+    chunks may not double it, whereas noise at rest has no trend). The free surface is where
+    the fluid was put:
     the top row (depth - dx / 2 above the floor) moves up by less than half a spacing
     (a 1 % density change would move it by 3 cm)."""
     assert (ke[19:] < 1e-3).all(), ke
-    assert ke[-1] <= ke[19], ke
+    chunks = np.arange(len(ke))[19:]
+    trend = np.polyfit(chunks, np.log(ke[19:]), 1)[0] * (chunks[-1] - chunks[0])
+    assert trend < np.log(2), (trend, ke)
     top = LAYERS * DX + depth - DX / 2
     assert w.positions[:, 1].max() < top + DX / 2
 
