@@ -493,13 +493,24 @@ impl Params {
         out
     }
 
-    /// The body acceleration at time t: (gravity + body force), ramped over `ramp_time`.
-    pub fn body_acceleration(&self, t: f64) -> [f64; 2] {
-        let ramp = if self.ramp_time > 0.0 {
+    /// Gravity alone at time t, ramped over `ramp_time` like the body acceleration.
+    pub fn ramped_gravity(&self, t: f64) -> [f64; 2] {
+        let ramp = self.ramp(t);
+        [ramp * self.gravity[0], ramp * self.gravity[1]]
+    }
+
+    /// The ramp factor at time t: t / ramp_time up to 1 (1 without a ramp).
+    fn ramp(&self, t: f64) -> f64 {
+        if self.ramp_time > 0.0 {
             (t / self.ramp_time).clamp(0.0, 1.0)
         } else {
             1.0
-        };
+        }
+    }
+
+    /// The body acceleration at time t: (gravity + body force), ramped over `ramp_time`.
+    pub fn body_acceleration(&self, t: f64) -> [f64; 2] {
+        let ramp = self.ramp(t);
         [
             ramp * (self.gravity[0] + self.body_force[0]),
             ramp * (self.gravity[1] + self.body_force[1]),

@@ -5,7 +5,9 @@
 //! Why hard-coded values: these digests were recorded from the code before the core was
 //! restructured (issue "One core that reads as the algorithm"), whose contract is that results
 //! do not change by a single bit, and re-recorded once since, in the commit that made the
-//! lattice-normalised particle mass the default (an intended change of every result). They are not a statement that the results are right (the
+//! lattice-normalised particle mass the default (an intended change of every result); the two
+//! delta_sph runs with a body force changed once more when delta-SPH's hydrostatic correction
+//! stopped counting the driving body force as gravity. They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -323,8 +325,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/adaptive", "f32", 0xe3e97c0ae5d336d3),
     ("wcsph/periodic-shifting", "f64", 0x95b86a9ca400e244),
     ("wcsph/periodic-shifting", "f32", 0x342712c81d23a934),
-    ("delta_sph/periodic-shifting", "f64", 0x05b9df6b50c0a481),
-    ("delta_sph/periodic-shifting", "f32", 0x8412610fe10598ff),
+    ("delta_sph/periodic-shifting", "f64", 0xd5d5e281bce10f56),
+    ("delta_sph/periodic-shifting", "f32", 0xde4e93143b192649),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",

@@ -54,7 +54,9 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
         let p = ph.params;
         let c0 = p.resolved_sound_speed();
         self.rate.resize(ph.fluid.len(), T::ZERO);
-        let ga = p.body_acceleration(ph.time);
+        // the hydrostatic density difference is gravity's alone: a driving body force (a
+        // channel flow) is balanced by viscous stress, not by a density gradient
+        let ga = p.ramped_gravity(ph.time);
         let s = p.rest_density / (c0 * c0);
         let diffusion = Diffusion {
             scale: T::from_f64(2.0 * p.density_diffusion * p.h * c0 * ph.mass.to_f64()),
