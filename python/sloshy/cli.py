@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from . import DivergenceError, SphWorld, __version__, io, scenes
+from .progress import Progress
 
 #: What `sloshy run` records in its output folder for `--resume`: scene, format, every, until
 #: (and the scene's probes).
@@ -142,24 +143,14 @@ def _positive(kind: type):
 POSITIVE_INT, POSITIVE_FLOAT = _positive(int), _positive(float)
 
 
-def _progress(
-    world: SphWorld, t_end: float, start: float, steps_run: int, done: bool = False
-) -> None:
+def _run_line(world: SphWorld, t_end: float, start: float, steps_run: int) -> str:
+    """The detail of a run's progress line: time, steps, rate, dt."""
     wall = time.perf_counter() - start
     rate = steps_run / wall if wall > 0 else 0.0
-    frac = min(1.0, world.time / t_end) if t_end > 0 else 1.0
-    bar = "#" * int(24 * frac)
-    eta = (wall / frac - wall) if frac > 0 else float("nan")
-    line = (
-        f"\r[{bar:24s}] t = {world.time:.4g} / {t_end:.4g}  steps {world.steps}  "
-        f"{rate:,.0f} steps/s  dt {world.last_dt:.3g}  ETA {eta:4.0f} s "
+    return (
+        f"t = {world.time:.4g} / {t_end:.4g}  steps {world.steps}  {rate:,.0f} steps/s  "
+        f"dt {world.last_dt:.3g}"
     )
-    last = getattr(_progress, "last", -1.0)
-    if sys.stderr.isatty():
-        print(line, end="\n" if done else "", file=sys.stderr, flush=True)
-    elif (done and last < frac) or (not done and int(10 * frac) != int(10 * last)):
-        print(line.strip("\r"), file=sys.stderr, flush=True)
-    _progress.last = frac  # type: ignore[attr-defined]
 
 
 def _load_scene(args) -> tuple[SphWorld, dict, str]:
@@ -206,7 +197,6 @@ def _finish(
 ) -> int:
     """The summary, checkpoint and animation of a run (fixed or adaptive dt)."""
     steps_run = world.steps - steps0
-    _progress(world, t_end, start, steps_run, done=True)
     checkpoint = world.save(out / "checkpoint.npz")
     wall = time.perf_counter() - start
     summary = [
@@ -244,6 +234,8 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
     start = time.perf_counter()
     status, reason = 0, "done"
     steps0 = world.steps
+    # the ETA counts this run's progress only (a resumed run starts part-way)
+    bar = Progress(t_end, done=world.time)
     try:
         last = writer.last
         if last is None or (last[1] != world.steps and on_cadence):
@@ -258,12 +250,14 @@ def _drive(args, world, name, out, fmt, info, t_end, on_cadence, advance, finish
             writer.write(world)
             if probes is not None:
                 probes.write(world)
-            _progress(world, t_end, start, world.steps - steps0)
+            bar.update(world.time, _run_line(world, t_end, start, world.steps - steps0))
     except KeyboardInterrupt:
         status, reason = 130, "interrupted (Ctrl-C): output is complete up to the last frame"
     except DivergenceError as e:
         status, reason = 1, f"diverged: {e}"
     finally:
+        bar.update(world.time, _run_line(world, t_end, start, world.steps - steps0))
+        bar.close()
         writer.close()
         if probes is not None:
             probes.close()

@@ -37,12 +37,12 @@ import csv
 import itertools
 import math
 import re
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from ._core import SphWorld
+from .progress import Progress
 from .scenes import (
     _KEYS,
     BUILTIN,
@@ -386,22 +386,15 @@ def run_sweep(
     try:
         futures = client.map(run_one, cfgs, pure=False)
         done_ok = 0
+        bar = Progress(len(cfgs)) if progress else None
         for k, fut in enumerate(as_completed(futures), 1):
             row = fut.result()
             rows.append(row)
             done_ok += row["status"] == "ok"
-            if progress:
-                bar = "#" * (20 * k // len(cfgs))
-                tty = sys.stderr.isatty()
-                print(
-                    ("\r" if tty else "") + f"[{bar:20s}] {k}/{len(cfgs)} runs, "
-                    f"{k - done_ok} failed",
-                    end="" if tty else "\n",
-                    file=sys.stderr,
-                    flush=True,
-                )
-        if progress and sys.stderr.isatty():
-            print(file=sys.stderr)
+            if bar is not None:
+                bar.update(k, f"{k}/{len(cfgs)} runs, {k - done_ok} failed")
+        if bar is not None:
+            bar.close()
     finally:
         client.close()
         if cluster is not None:

@@ -36,6 +36,7 @@ from typing import Any, TextIO
 
 from . import __version__
 from ._core import PreflightWarning
+from .progress import Progress
 from .validation import cases as _cases
 
 #: name -> (SphWorld overrides, what it is).
@@ -203,19 +204,19 @@ def run(
     (out / "machine.json").write_text(json.dumps(machine(), indent=2) + "\n")
     rows = []
     ran = 0
-    spent = 0.0
     remaining = sum(_key(*t) not in done for t in todo)
     if progress and len(todo) > remaining:
         print(
             f"tradeoff: {len(todo) - remaining} of {len(todo)} runs cached in {cache}",
             file=progress,
         )
+    # the ETA counts the runs this call makes (cached ones cost nothing)
+    bar = Progress(remaining, file=progress) if progress else None
     for k, (case, level, setting, overrides) in enumerate(todo, 1):
         key = _key(case, level, setting, overrides)
         if key in done:
             rows.append(done[key])
             continue
-        t0 = time.perf_counter()
         row = run_one(case, level, setting, overrides)
         with cache.open("a") as f:
             f.write(json.dumps(row, default=float) + "\n")
@@ -224,20 +225,17 @@ def run(
         done[key] = row
         rows.append(row)
         ran += 1
-        spent += time.perf_counter() - t0
-        if progress:
-            left = spent / ran * (remaining - ran)
+        if bar is not None:
             result = (
                 f"error {row['error']:.4g}, {row['wall_s']:.2f} s, {row['steps']} steps"
                 if row["status"] == "ok"
                 else row["message"][:80]
             )
-            print(
-                f"[{k}/{len(todo)}] {case} {level} ({row['resolution']}) {setting}: {result}"
-                f" (about {left:.0f} s left)",
-                file=progress,
-                flush=True,
+            bar.update(
+                ran, f"[{k}/{len(todo)}] {case} {level} ({row['resolution']}) {setting}: {result}"
             )
+    if bar is not None:
+        bar.close()
     write_csv(rows, out / "table.csv")
     (out / "table.md").write_text(markdown(rows, machine()))
     try:
