@@ -139,7 +139,7 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         ),
     });
     let limits = r.limits;
-    let coef = r.method.stability_coefficients();
+    let coef = r.method.stability_coefficients(p);
     let (rec, rec_c) = limits.binding(&RECOMMENDED);
     let (stab, stab_c) = limits.binding(&coef);
     let mut parts = Vec::new();

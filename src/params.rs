@@ -279,10 +279,10 @@ pub struct Params {
     /// Safety factor of the adaptive time step: dt = dt_safety times the smallest
     /// recommended limit (0.4 h / (c0 + |v|), 0.125 h^2 / nu, 0.25 sqrt(h / |a|)). Default 1.
     pub dt_safety: f64,
-    /// Density-diffusion coefficient delta of delta-SPH. Default 0.2, twice Molteni &
-    /// Colagrossi's 0.1, measured: at 0.1 the seed's dam break (h = dx, Courant number 0.5)
-    /// ends with 75 times the kinetic energy of WCSPH's and the lid-driven cavity (Re 100)
-    /// diverges; at 0.2 both run, and the hydrostatic error halves (0.88 % -> 0.44 %).
+    /// Density-diffusion coefficient delta of delta-SPH. Default 0.1, Molteni & Colagrossi's
+    /// (2009). With the symplectic (rho, v) update the small dam break is stable at it to a
+    /// Courant number of 2.0, as WCSPH; larger values add an explicit-diffusion limit,
+    /// delta c0 dt / h <= 1/4 (see the solver's stability coefficients).
     pub density_diffusion: f64,
     /// DFSPH: the relative density error tolerated: the density solve corrects each
     /// particle's predicted compression beyond it until their mean is below it (and the
@@ -324,7 +324,7 @@ impl Default for Params {
             solver: Solver::Wcsph,
             time_step: TimeStep::Fixed,
             dt_safety: 1.0,
-            density_diffusion: 0.2,
+            density_diffusion: 0.1,
             density_tolerance: 1e-3,
             max_iterations: 100,
             preflight: PreflightMode::Warn,

@@ -768,7 +768,9 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// The solver's stability-limit coefficients (acoustic, viscous, force).
     pub fn stability_coefficients(&self) -> [f64; 3] {
-        self.method.get_ref::<K>().stability_coefficients()
+        self.method
+            .get_ref::<K>()
+            .stability_coefficients(&self.params)
     }
 
     /// Pre-flight checks of the current state (see [`preflight::check`]). Empty when all is

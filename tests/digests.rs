@@ -7,7 +7,9 @@
 //! do not change by a single bit, and re-recorded once since, in the commit that made the
 //! lattice-normalised particle mass the default (an intended change of every result); the two
 //! delta_sph runs with a body force changed once more when delta-SPH's hydrostatic correction
-//! stopped counting the driving body force as gravity. They are not a statement that the results are right (the
+//! stopped counting the driving body force as gravity; every delta_sph run changed when its
+//! density update became symplectic (the rate summed with the new velocities) and its default
+//! diffusion 0.1. They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -227,12 +229,6 @@ fn scenes() -> Vec<(String, String, Scene)> {
             WallModel::Summation,
         ),
         (
-            "seed-mass/delta_sph/cubic_spline/adami",
-            Solver::DeltaSph,
-            cubic,
-            WallModel::Adami,
-        ),
-        (
             "seed-mass/dfsph/quintic_spline/summation",
             Solver::Dfsph,
             KernelKind::QuinticSpline,
@@ -280,31 +276,31 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "delta_sph/cubic_spline/summation",
         "f64",
-        0xf2e64627e7b24bf7,
+        0xb7f39316fbd04dd1,
     ),
     (
         "delta_sph/cubic_spline/summation",
         "f32",
-        0x2bcf667513079fea,
+        0xa073b6e70e19482e,
     ),
-    ("delta_sph/cubic_spline/adami", "f64", 0x935f985a9402fe75),
-    ("delta_sph/cubic_spline/adami", "f32", 0x92cb8f30ffacc17b),
-    ("delta_sph/wendland_c2/summation", "f64", 0xd39b081f38401710),
-    ("delta_sph/wendland_c2/summation", "f32", 0x1298cd67f55d70cb),
-    ("delta_sph/wendland_c2/adami", "f64", 0xa17473140b737ec6),
-    ("delta_sph/wendland_c2/adami", "f32", 0xe7732c33a43cd774),
+    ("delta_sph/cubic_spline/adami", "f64", 0xa97482f4f38968d2),
+    ("delta_sph/cubic_spline/adami", "f32", 0xad78461436b13a2f),
+    ("delta_sph/wendland_c2/summation", "f64", 0x15dbf2d830dc44f3),
+    ("delta_sph/wendland_c2/summation", "f32", 0xc2e7088d0980cbb1),
+    ("delta_sph/wendland_c2/adami", "f64", 0x2e00510aa4ea37a7),
+    ("delta_sph/wendland_c2/adami", "f32", 0x4023ae5c41882999),
     (
         "delta_sph/quintic_spline/summation",
         "f64",
-        0x005f5f98bd7d21db,
+        0x035fa4428eb07b1d,
     ),
     (
         "delta_sph/quintic_spline/summation",
         "f32",
-        0xa5dd60f6853b9be3,
+        0xd9624193d0fd49b9,
     ),
-    ("delta_sph/quintic_spline/adami", "f64", 0x828fd6855ade8d59),
-    ("delta_sph/quintic_spline/adami", "f32", 0x87da069f8b1ecc57),
+    ("delta_sph/quintic_spline/adami", "f64", 0xf8ace242e4ab61df),
+    ("delta_sph/quintic_spline/adami", "f32", 0xaf91ec61533876d5),
     ("dfsph/cubic_spline/summation", "f64", 0x81ddaf3bbb0e088f),
     ("dfsph/cubic_spline/summation", "f32", 0x1cb42b9c153d62dd),
     ("dfsph/cubic_spline/adami", "f64", 0xcbd051ad211340c9),
@@ -319,14 +315,14 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/quintic_spline/adami", "f32", 0x4ae31290ca2369cd),
     ("wcsph/adaptive", "f64", 0xd18fc6d89a0e3b41),
     ("wcsph/adaptive", "f32", 0xe1089fc2f44dc5b5),
-    ("delta_sph/adaptive", "f64", 0xcfa82f5be157918d),
-    ("delta_sph/adaptive", "f32", 0x376b700b8ebc0ba0),
+    ("delta_sph/adaptive", "f64", 0xb40a753c84116086),
+    ("delta_sph/adaptive", "f32", 0x36c4556928519a22),
     ("dfsph/adaptive", "f64", 0xd35daba6cff1285e),
     ("dfsph/adaptive", "f32", 0xe3e97c0ae5d336d3),
     ("wcsph/periodic-shifting", "f64", 0x95b86a9ca400e244),
     ("wcsph/periodic-shifting", "f32", 0x342712c81d23a934),
-    ("delta_sph/periodic-shifting", "f64", 0xd5d5e281bce10f56),
-    ("delta_sph/periodic-shifting", "f32", 0xde4e93143b192649),
+    ("delta_sph/periodic-shifting", "f64", 0xa7c221d6a4c73ee0),
+    ("delta_sph/periodic-shifting", "f32", 0x31d419b403456ba7),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",
@@ -349,8 +345,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ),
     ("dfsph/moving-walls", "f64", 0x6185736407db2af3),
     ("dfsph/moving-walls", "f32", 0xa92d24fe43cc468a),
-    ("delta_sph/moving-walls-inviscid", "f64", 0x025b7d4f65894c96),
-    ("delta_sph/moving-walls-inviscid", "f32", 0xf629f75cbc7f54d8),
+    ("delta_sph/moving-walls-inviscid", "f64", 0xf8281c69c815f529),
+    ("delta_sph/moving-walls-inviscid", "f32", 0xd625ddf46c5b4b32),
     ("wcsph/neighbor-lists", "f64", 0xace266a5f6852b7c),
     ("wcsph/neighbor-lists", "f32", 0xc4b0d71274548ec0),
     ("wcsph/seed-sound-speed", "f64", 0xc36e188f64e77416),
@@ -368,16 +364,6 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "seed-mass/wcsph/cubic_spline/summation",
         "f32",
         0x9afdb50cc25d5d0f,
-    ),
-    (
-        "seed-mass/delta_sph/cubic_spline/adami",
-        "f64",
-        0x60c2abb1fd986e5c,
-    ),
-    (
-        "seed-mass/delta_sph/cubic_spline/adami",
-        "f32",
-        0x8cd4256f7171c44d,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",

@@ -150,8 +150,10 @@ def test_no_particle_is_created_lost_or_reordered(data, walls, precision):
 def test_density_diffusion_is_conservative(data, kernel, delta):
     """delta-SPH's density diffusion D_i = c sum_j psi_ij F_ij V_j, with psi_ij antisymmetric
     and F_ij symmetric, only moves density between particles: sum_i V_i D_i = 0 (V_i = m /
-    rho_i). At rest and without gravity the continuity term m sum_j v_ij . grad W_ij is exactly
-    zero, so one step changes each density by dt D_i alone, and sum_i V_i (rho_i' - rho_i)
+    rho_i). At rest, without gravity and below the rest density (the clamped pressure is zero,
+    so no force acts and the new velocities, which the symplectic density update sums, are zero
+    too) the continuity term m sum_j v'_ij . grad W_ij is exactly zero, so one step changes each
+    density by dt D_i alone, and sum_i V_i (rho_i' - rho_i)
     vanishes up to round-off. Its bound: rho_i' = rho_i + dt D_i is rounded once (eps / 2
     |rho_i'|), and the rounding of D_i's own sum is a few eps |dt D_i|, smaller since
     |dt D_i| < rho_i; 8 eps sum_i V_i rho_i' (8 eps times the fluid's mass) covers both with
@@ -159,10 +161,10 @@ def test_density_diffusion_is_conservative(data, kernel, delta):
     fraction of sum_i V_i |rho_i' - rho_i| itself, which the last line requires to be far above
     the bound."""
     x = data.draw(particle_sets())
-    # densities alternating by +-40 along the rows, plus up to 10 drawn: neighbours always
-    # differ, so there is density to diffuse
+    # densities alternating by +-40 along the rows, plus up to 10 drawn, all at most rho0:
+    # neighbours always differ, so there is density to diffuse
     jitter = data.draw(hnp.arrays(np.float64, len(x), elements=st.floats(-10.0, 10.0)))
-    rho = 1000.0 + 40.0 * (-1.0) ** np.arange(len(x)) + jitter
+    rho = 950.0 + 40.0 * (-1.0) ** np.arange(len(x)) + jitter
     w = sloshy.SphWorld(preflight="off", solver="delta_sph", kernel=kernel, gravity=(0.0, 0.0),
                         sound_speed=40.0, density_diffusion=delta, spacing=DX)  # fmt: skip
     w.add_fluid(x)

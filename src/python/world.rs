@@ -126,7 +126,7 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///     of 0.4 h / (c0 + |v|max), 0.125 h^2 / nu and 0.25 sqrt(h / |a|max), at most dt).
 ///     Default "fixed".
 ///   dt_safety: safety factor of the adaptive time step, in (0, 10]. Default 1.
-///   density_diffusion: delta of delta_sph, in [0, 1]. Default 0.2 (see the README).
+///   density_diffusion: delta of delta_sph, in [0, 1]. Default 0.1 (Molteni & Colagrossi 2009).
 ///   density_tolerance: dfsph's tolerated relative compression: each solve corrects what
 ///     exceeds it until the mean excess is below it. Default 0.001.
 ///   max_iterations: dfsph's iterations per solve at most. Default 100.
@@ -247,7 +247,7 @@ impl SphWorld {
                              body_force=(0.0, 0.0), ramp_time=0.0, wall_model='summation', \
                              wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
-                             dt_safety=1.0, density_diffusion=0.2, density_tolerance=0.001, \
+                             dt_safety=1.0, density_diffusion=0.1, density_tolerance=0.001, \
                              max_iterations=100, preflight='warn', particle_mass='lattice')")]
     #[allow(clippy::too_many_arguments)]
     fn new(

@@ -14,7 +14,7 @@ use crate::error::SphError;
 use crate::kernel::Kernel;
 use crate::neighbors::CellGrid;
 use crate::params::Params;
-use crate::particles::{to_insertion_order, Fluid};
+use crate::particles::{to_insertion_order, Fluid, FluidView};
 use crate::real::{vec_from, Real, Vector};
 use crate::sph::{self, Diffusion, ForceMode, Shifting};
 
@@ -27,6 +27,8 @@ pub struct DeltaSph<T: Real> {
     rho_next: Vec<T>,
     /// Density gradients, with particle shifting only.
     grad_rho: Vec<T::V>,
+    /// The accelerations the continuity pass computes on its way (not used).
+    scratch: Vec<T::V>,
 }
 
 impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
@@ -50,20 +52,11 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
         ph.tait_pressure();
     }
 
+    /// The pressure force and viscosity; the density rate follows once the new velocities
+    /// are known ([`Method::advance`]).
     fn forces(&mut self, ph: &mut Phase<'_, T, K>) {
-        let p = ph.params;
-        let c0 = p.resolved_sound_speed();
-        self.rate.resize(ph.fluid.len(), T::ZERO);
-        // the hydrostatic density difference is gravity's alone: a driving body force (a
-        // channel flow) is balanced by viscous stress, not by a density gradient
-        let ga = p.ramped_gravity(ph.time);
-        let s = p.rest_density / (c0 * c0);
-        let diffusion = Diffusion {
-            scale: T::from_f64(2.0 * p.density_diffusion * p.h * c0 * ph.mass.to_f64()),
-            hydrostatic: vec_from::<T>([s * ga[0], s * ga[1]]),
-        };
-        ph.force_pass(ForceMode::Continuity(diffusion), &mut self.rate, false);
-        if p.particle_shifting > 0.0 {
+        ph.force_pass(ForceMode::Pressure, &mut [], false);
+        if ph.params.particle_shifting > 0.0 {
             self.grad_rho.resize(ph.fluid.len(), T::V::ZERO);
             sph::density_gradient(
                 ph.kernel,
@@ -76,12 +69,48 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
         }
     }
 
+    /// Symplectic in (rho, v) as symplectic Euler is in (x, v): the density rate is summed
+    /// with the new velocities v' at the old positions, drho/dt = m0 sum_j v'_ij . grad W_ij
+    /// plus D_i(rho), so that rho' = rho + dt drho/dt pairs with v' = v + dt a(rho) as
+    /// x' = x + dt v' does. Summing it with the old velocities, as the force pass could, is
+    /// forward Euler in (rho, v), which amplifies acoustic modes: measured, the small dam break
+    /// at delta = 0.1 then failed at a Courant number of 1.0 (now: stable to 2.0, as WCSPH).
     fn advance(
         &mut self,
         ph: &mut Phase<'_, T, K>,
         shifting: Option<Shifting<'_, T>>,
         v_new: &[T::V],
     ) -> Option<u32> {
+        let p = ph.params;
+        let c0 = p.resolved_sound_speed();
+        let n = ph.fluid.len();
+        self.rate.resize(n, T::ZERO);
+        self.scratch.resize(n, T::V::ZERO);
+        // the hydrostatic density difference is gravity's alone: a driving body force (a
+        // channel flow) is balanced by viscous stress, not by a density gradient
+        let ga = p.ramped_gravity(ph.time);
+        let s = p.rest_density / (c0 * c0);
+        let diffusion = Diffusion {
+            scale: T::from_f64(2.0 * p.density_diffusion * p.h * c0 * ph.mass.to_f64()),
+            hydrostatic: vec_from::<T>([s * ga[0], s * ga[1]]),
+        };
+        let fluid = FluidView {
+            v: v_new,
+            ..ph.fluid.view(ph.grid)
+        };
+        sph::forces(
+            ph.kernel,
+            ph.mass,
+            T::V::ZERO,
+            T::ZERO,
+            p.viscosity_form,
+            ForceMode::Continuity(diffusion),
+            fluid,
+            ph.walls.view(),
+            None,
+            &mut self.scratch,
+            &mut self.rate,
+        );
         sph::advance_density(
             ph.dt,
             &ph.fluid.rho,
@@ -119,12 +148,18 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
         )
     }
 
-    /// The acoustic coefficient is 0.6, not 1: the density diffusion (an explicit diffusion
-    /// with coefficient delta h c0) fails first, measured stable at a Courant number of 0.8
-    /// (diverging at 0.9) in the seed's dam break and at 0.6 (erratic from 0.7) in a smaller
-    /// one (tests/test_stability.py).
-    fn stability_coefficients(&self) -> [f64; 3] {
-        [0.6, STABILITY[1], STABILITY[2]]
+    /// WCSPH's, and the explicit-diffusion bound of the density diffusion, an explicit
+    /// diffusion with coefficient delta h c0: its number delta c0 dt / h <= 1/4 caps the
+    /// Courant number at 0.25 / delta. Measured on the small dam break of
+    /// tests/test_stability.py: delta = 0.1 stable to a Courant number of 2.0 and failing at
+    /// 2.4 (WCSPH: the same); delta = 0.2 stable to 1.2, failing at 1.6 (0.25 / 0.2 = 1.25).
+    fn stability_coefficients(&self, params: &Params) -> [f64; 3] {
+        let diffusion = if params.density_diffusion > 0.0 {
+            0.25 / params.density_diffusion
+        } else {
+            f64::INFINITY
+        };
+        [STABILITY[0].min(diffusion), STABILITY[1], STABILITY[2]]
     }
 
     fn describe(&self, p: &Params) -> String {

@@ -131,7 +131,7 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
     /// The acoustic coefficient is 0.8: with the free-fall speed as its signal speed, the
     /// small dam break ran stable at a Courant number of 1.2 and diverged at 1.03 in another
     /// start, so 1 is no margin (tests/test_stability.py).
-    fn stability_coefficients(&self) -> [f64; 3] {
+    fn stability_coefficients(&self, _: &Params) -> [f64; 3] {
         [0.8, STABILITY[1], STABILITY[2]]
     }
 

@@ -287,7 +287,7 @@ pub trait Method<T: Real, K: Kernel>: Send + Sync {
 
     /// Stability-limit coefficients (acoustic, viscous, force) of the method, see
     /// `timestep::STABILITY`.
-    fn stability_coefficients(&self) -> [f64; 3];
+    fn stability_coefficients(&self, params: &Params) -> [f64; 3];
 
     /// One line for `describe()`: the method and its constants.
     fn describe(&self, params: &Params) -> String;

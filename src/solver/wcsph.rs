@@ -31,7 +31,7 @@ impl<T: Real, K: Kernel> Method<T, K> for Wcsph<T> {
 
     /// Courant number 1, diffusion number 1/4, force displacement h / 2 (the general
     /// stability limits; the seed's dam break was measured stable to a Courant number of 2.0).
-    fn stability_coefficients(&self) -> [f64; 3] {
+    fn stability_coefficients(&self, _: &Params) -> [f64; 3] {
         STABILITY
     }
 
