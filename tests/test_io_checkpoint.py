@@ -352,7 +352,8 @@ def test_checkpoint_of_another_version_is_checked(tmp_path):
 
 
 @pytest.mark.parametrize(("fmt", "victim"), [("npz", "frame_00001.npz"),
-    ("vtk", "frame_00001.vtu"), ("vtk", "series.pvd"), ("hdf5", "frames.h5")])  # fmt: skip
+    ("vtk", "frame_00001.vtu"), ("vtk", "series.pvd"), ("hdf5", "frames.h5"),
+    ("hdf5", "frames.h5.d/frame_00001.h5")])  # fmt: skip
 def test_damaged_frames_raise_value_error_naming_the_file(tmp_path, fmt, victim):
     w = _small()
     with io.writer(tmp_path, fmt) as wr:
@@ -364,7 +365,7 @@ def test_damaged_frames_raise_value_error_naming_the_file(tmp_path, fmt, victim)
     for damaged in (data[: len(data) // 2], data[:-7], b""):
         path.write_bytes(damaged)
         with pytest.raises(ValueError, match=re.escape(str(path)) + ": damaged"):
-            io.read_frames(tmp_path)
+            list(io.read_frames(tmp_path))  # lazy: a frame file is read when iterated over
         # and a run resuming into that folder says the same, rather than append to it
         with pytest.raises(ValueError, match=re.escape(str(path)) + ": damaged"):
             io.writer(tmp_path, fmt, append=True)

@@ -3,15 +3,28 @@ HDF5 (h5py), and reading them back.
 
 Every frame holds all particles, fluid first, then walls, with positions, velocities, density,
 pressure (float64), particle kind (int8 in every format: 0 fluid, 1 wall), the simulated time
-and the step. Frames are written atomically (a temporary file renamed into place), and the .pvd
-index is rewritten after every frame, so an interrupted run leaves complete, readable output.
-A frame file that is truncated or corrupted raises ValueError naming the file and the problem.
+and the step, and as field data the smoothing length `h`, the particle `mass`, the `kernel`
+name and the particle `spacing` (what ParaView's SPH interpolation needs): .vtu field data,
+.npz scalar entries, HDF5 attributes.
+
+Every format is crash-safe in the same way: each frame's file is written to a temporary name
+and renamed into place, and then the index (series.pvd, frames.h5) is rewritten the same way,
+so whenever a run stops (Ctrl-C, an exception, SIGKILL, a power cut once the OS has written its
+caches) the folder holds an index that opens and lists exactly the complete frames. HDF5
+output is frames.h5, the index, whose /frames/00000, ... are external links to one small HDF5
+file per frame in frames.h5.d/ (h5py and ParaView follow them: f["frames/00000/positions"]),
+plus frames.xdmf, an XDMF temporal collection of Polyvertex grids that ParaView opens
+(File > Open > frames.xdmf, "Xdmf Reader"); frames.xdmf is rewritten right after the index, so
+an interrupted run can leave it one frame behind frames.h5, never ahead. Writing a frame costs
+the same whatever the number of frames before it. A frame file that is truncated or corrupted
+raises ValueError naming the file and the problem.
 
     writer = sloshy.io.writer("out/", "vtk")   # replaces the frames in out/
     writer.write(world)          # one frame
     writer.close()
     sloshy.io.writer("out/", "vtk", append=True)   # continues the series there
-    frames = sloshy.io.read_frames("out/")   # list of dicts, any of the formats
+    frames = sloshy.io.read_frames("out/")   # lazy sequence of dicts, any of the formats
+    len(frames), frames[-1], [f["time"] for f in frames]   # each frame read when asked for
 """
 
 from __future__ import annotations
@@ -22,8 +35,9 @@ import re
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -35,6 +49,8 @@ FLUID, WALL = 0, 1
 KIND_DTYPE = np.int8
 #: The per-particle fields of a frame.
 FIELDS = ("positions", "velocities", "density", "pressure", "kind")
+#: The scalars every frame carries as field data (older frames may lack them).
+FIELD_DATA = ("h", "mass", "spacing", "kernel")
 
 
 def frame_arrays(world: SphWorld) -> dict[str, Any]:
@@ -48,6 +64,10 @@ def frame_arrays(world: SphWorld) -> dict[str, Any]:
         "kind": np.concatenate([np.full(nf, FLUID, KIND_DTYPE), np.full(nb, WALL, KIND_DTYPE)]),
         "time": float(world.time),
         "step": int(world.steps),
+        "h": float(world.h),
+        "mass": float(world.mass),
+        "spacing": float(world.spacing),
+        "kernel": str(world.kernel),
     }
 
 
@@ -93,7 +113,29 @@ def _checked_frame(f: dict[str, Any], path: Path) -> dict[str, Any]:
         time, step = float(np.asarray(f["time"]).ravel()[0]), int(np.asarray(f["step"]).ravel()[0])
     except (IndexError, TypeError, ValueError) as e:
         raise damaged(path, "frame", f"time or step unreadable: {e}") from None
-    return f | {"kind": np.asarray(f["kind"]).astype(KIND_DTYPE), "time": time, "step": step}
+    extra: dict[str, Any] = {}
+    try:
+        for k in ("h", "mass", "spacing"):
+            if k in f:
+                extra[k] = float(np.asarray(f[k]).ravel()[0])
+        if "kernel" in f:
+            extra["kernel"] = _text(f["kernel"])
+    except (IndexError, TypeError, ValueError, UnicodeDecodeError) as e:
+        raise damaged(path, "frame", f"field data unreadable: {e}") from None
+    kind = np.asarray(f["kind"]).astype(KIND_DTYPE)
+    return f | {"kind": kind, "time": time, "step": step} | extra
+
+
+def _text(v: Any) -> str:
+    """A string stored as str, bytes, a 0-d string array or a uint8 array of its characters."""
+    if isinstance(v, bytes):
+        return v.decode()
+    a = np.asarray(v)
+    if a.dtype.kind in "ui":
+        return a.astype(np.uint8).tobytes().decode()
+    if a.dtype.kind == "S":
+        return a.ravel()[0].decode()
+    return str(a.ravel()[0]) if a.ndim else str(a[()])
 
 
 def _read_npz_frame(path: Path) -> dict[str, Any]:
@@ -127,7 +169,7 @@ def _read_vtu_frame(path: Path, t: float) -> dict[str, Any]:
             "kind": pd["kind"],
             "time": t,
             "step": pd["step"][:1] if "step" in pd and len(pd["step"]) else -1,
-        }
+        } | {k: m.field_data[k] for k in FIELD_DATA if k in m.field_data}
     except (KeyError, IndexError, TypeError) as e:
         raise damaged(path, "frame", f"missing or malformed field {e}") from None
     return _checked_frame(f, path)
@@ -173,13 +215,23 @@ def _atomic_write(path: Path, write) -> None:
 
 
 _FRAME_FILE = re.compile(r"frame_\d{5,}\.(vtu|npz)")
+#: The HDF5 index, the folder of its per-frame files, and the XDMF file beside them.
+H5_INDEX, H5_DIR, XDMF = "frames.h5", "frames.h5.d", "frames.xdmf"
+_H5_FRAME_FILE = re.compile(r"(frame_\d{5,}\.h5)|(\.frame_\d{5,}\.h5\..*\.h5)")
 
 
 def _clear(out: Path) -> None:
     """Removes the frame output of any format from folder `out` (nothing else)."""
     for p in out.iterdir():
-        if _FRAME_FILE.fullmatch(p.name) or p.name in ("series.pvd", "frames.h5"):
+        if _FRAME_FILE.fullmatch(p.name) or p.name in ("series.pvd", H5_INDEX, XDMF):
             p.unlink()
+    h5dir = out / H5_DIR
+    if h5dir.is_dir():
+        for p in h5dir.iterdir():
+            if _H5_FRAME_FILE.fullmatch(p.name):
+                p.unlink()
+        if not any(h5dir.iterdir()):
+            h5dir.rmdir()
 
 
 class _Writer(abc.ABC):
@@ -232,6 +284,26 @@ def _later(t: float, after: float | None) -> bool:
     return after is not None and t > after * (1 + 1e-12) + 1e-300
 
 
+def _add_vtu_field_data(path: str, f: dict[str, Any]) -> None:
+    """Adds the frame's field data (h, mass, spacing, the kernel's name as a UInt8 array of
+    its characters, and TimeValue, which ParaView reads as the time) to the .vtu file `path`,
+    whose field data meshio's writer drops."""
+    arrays = [("TimeValue", "Float64", repr(float(f["time"])), 1)]
+    arrays += [(k, "Float64", repr(float(f[k])), 1) for k in ("h", "mass", "spacing")]
+    name = f["kernel"].encode()
+    arrays.append(("kernel", "UInt8", " ".join(str(c) for c in name), len(name)))
+    xml = "".join(
+        f'<DataArray type="{t}" Name="{k}" NumberOfTuples="{n}" format="ascii">{v}</DataArray>'
+        for k, t, v, n in arrays
+    )
+    data = Path(path).read_bytes()
+    tag = re.search(rb"<UnstructuredGrid[^>]*>", data)
+    if tag is None:
+        raise RuntimeError(f"{path}: meshio wrote no UnstructuredGrid")
+    pos = tag.end()
+    Path(path).write_bytes(data[:pos] + f"<FieldData>{xml}</FieldData>".encode() + data[pos:])
+
+
 class VtkWriter(_Writer):
     """frame_00000.vtu ... (VTK XML unstructured grids, written by meshio) and series.pvd,
     the time-series index ParaView opens."""
@@ -274,7 +346,12 @@ class VtkWriter(_Writer):
             },
         )
         path = self.out / f"frame_{k:05d}.vtu"
-        _atomic_write(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu", binary=True))
+
+        def write(tmp):
+            meshio.write(tmp, mesh, file_format="vtu", binary=True)
+            _add_vtu_field_data(tmp, f)
+
+        _atomic_write(path, write)
         self.entries.append((f["time"], path.name))
         self._write_index()
         return path
@@ -307,52 +384,123 @@ class NpzWriter(_Writer):
 
 
 class Hdf5Writer(_Writer):
-    """frames.h5 (h5py): group /frames/00000, ... with one dataset per field and the time as
-    an attribute; the file is flushed after every frame."""
+    """frames.h5, the index: group /frames with external links 00000, ... to one HDF5 file
+    per frame, frames.h5.d/frame_00000.h5, ... (a dataset per field at its root, and time,
+    step, h, mass, spacing and kernel as its attributes), and datasets /time and /step of
+    every frame; plus frames.xdmf, the XDMF description ParaView opens. A frame's file is
+    written to a temporary name and renamed, then frames.h5 and frames.xdmf are rewritten the
+    same way: the index opens and lists only complete frames whenever the writer stops."""
 
     def __init__(self, out: str | Path, append: bool = False, after: float | None = None):
         import h5py
 
         self._h5py = h5py
-        self.file = None
+        #: (time, step, file name relative to out, number of particles) of every frame
+        self.entries: list[tuple[float, int, str, int]] = []
+        self.attrs: list[dict[str, Any]] = []
         super().__init__(out, append, after)
-        self.path = self.out / "frames.h5"
-        if self.file is None:
-            self.file = h5py.File(self.path, "w")
-            self.group = self.file.create_group("frames")
+        self.path = self.out / H5_INDEX
 
     def _open_existing(self, after: float | None) -> None:
-        path = self.out / "frames.h5"
-        if not path.exists():
+        index = self.out / H5_INDEX
+        if not index.exists():
             return
-        try:
-            if not self._h5py.is_hdf5(path):  # h5py's "a" mode would write over it
-                raise OSError("not an HDF5 file")
-            self.file = self._h5py.File(path, "r+")
-            self.group = self.file.require_group("frames")
-            for name, g in sorted(self.group.items()):
-                t = float(g.attrs["time"])
-                if _later(t, after):
-                    del self.group[name]
-                else:
-                    self.frames.append((t, int(g.attrs["step"])))
-        except _PATH_ERRORS:
-            raise
-        except Exception as e:  # h5py's errors of a damaged file
-            raise damaged(path, "HDF5 frame file", e) from None
+        for i, (key, frame) in enumerate(_h5_entries(index)):
+            f = frame()
+            if _later(f["time"], after):
+                if key is not None:
+                    (self.out / key).unlink(missing_ok=True)
+                continue
+            if key is None:  # a frame of the older one-file layout: moved to its own file
+                key = self._write_frame_file(f, i)
+            self.entries.append((f["time"], f["step"], key, len(f["kind"])))
+            self.attrs.append({k: f[k] for k in FIELD_DATA if k in f})
+            self.frames.append((f["time"], f["step"]))
+        self._write_index()
+
+    def _write_frame_file(self, f: dict[str, Any], k: int) -> str:
+        name = f"{H5_DIR}/frame_{k:05d}.h5"
+
+        def write(tmp):
+            with self._h5py.File(tmp, "w") as h:
+                for field in FIELDS:
+                    h.create_dataset(field, data=f[field], compression="gzip", compression_opts=1)
+                h.attrs["time"] = f["time"]
+                h.attrs["step"] = f["step"]
+                for key in FIELD_DATA:
+                    if key in f:
+                        h.attrs[key] = f[key]
+
+        _atomic_write(self.out / name, write)
+        return name
 
     def _write(self, f: dict[str, Any], k: int) -> Path:
-        g = self.group.create_group(f"{k:05d}")
-        for name in ("positions", "velocities", "density", "pressure", "kind"):
-            g.create_dataset(name, data=f[name], compression="gzip", compression_opts=1)
-        g.attrs["time"] = f["time"]
-        g.attrs["step"] = f["step"]
-        self.file.flush()
-        return self.path
+        name = self._write_frame_file(f, k)
+        self.entries.append((f["time"], f["step"], name, len(f["kind"])))
+        self.attrs.append({key: f[key] for key in FIELD_DATA})
+        self._write_index()
+        return self.out / name
 
-    def close(self) -> None:
-        if self.file is not None:
-            self.file.close()
+    def _write_index(self) -> None:
+        def write(tmp):
+            with self._h5py.File(tmp, "w") as h:
+                g = h.create_group("frames")
+                for k, (_, _, name, _) in enumerate(self.entries):
+                    g[f"{k:05d}"] = self._h5py.ExternalLink(name, "/")
+                h.create_dataset("time", data=np.array([e[0] for e in self.entries], float))
+                h.create_dataset("step", data=np.array([e[1] for e in self.entries], np.int64))
+                h.attrs["layout"] = "sloshy frames: one external link per frame"
+
+        _atomic_write(self.out / H5_INDEX, write)
+        tree = ET.ElementTree(_xdmf(self.entries, self.attrs))
+        _atomic_write(self.out / XDMF, lambda tmp: tree.write(tmp, xml_declaration=True))
+
+
+def _xdmf(entries: list[tuple[float, int, str, int]], attrs: list[dict[str, Any]]) -> ET.Element:
+    """The XDMF 3 document of HDF5 frames `entries`: a temporal collection of Polyvertex
+    grids whose data items point into each frame's file (not through the index's links)."""
+    root = ET.Element("Xdmf", Version="3.0")
+    coll = ET.SubElement(
+        ET.SubElement(root, "Domain"),
+        "Grid",
+        Name="frames",
+        GridType="Collection",
+        CollectionType="Temporal",
+    )
+
+    def item(parent, name, file, field, dims, number_type, precision):
+        d = ET.SubElement(
+            parent,
+            "DataItem",
+            Format="HDF",
+            NumberType=number_type,
+            Precision=str(precision),
+            Dimensions=dims,
+        )
+        d.text = f"{file}:/{field}"
+        return d
+
+    for k, ((t, step, name, n), a) in enumerate(zip(entries, attrs, strict=True)):
+        grid = ET.SubElement(coll, "Grid", Name=f"frame_{k:05d}", GridType="Uniform")
+        ET.SubElement(grid, "Time", Value=repr(float(t)))
+        ET.SubElement(
+            grid, "Topology", TopologyType="Polyvertex", NumberOfElements=str(n),
+            NodesPerElement="1",
+        )  # fmt: skip
+        item(ET.SubElement(grid, "Geometry", GeometryType="XY"), "", name, "positions",
+             f"{n} 2", "Float", 8)  # fmt: skip
+        for field, label, kind, dims, nt, prec in (
+            ("velocities", "velocity", "Vector", f"{n} 2", "Float", 8),
+            ("density", "density", "Scalar", str(n), "Float", 8),
+            ("pressure", "pressure", "Scalar", str(n), "Float", 8),
+            ("kind", "kind", "Scalar", str(n), "Char", 1),
+        ):
+            at = ET.SubElement(grid, "Attribute", Name=label, AttributeType=kind, Center="Node")
+            item(at, label, name, field, dims, nt, prec)
+        ET.SubElement(grid, "Information", Name="step", Value=str(int(step)))
+        for key, v in a.items():
+            ET.SubElement(grid, "Information", Name=key, Value=repr(v) if key != "kernel" else v)
+    return root
 
 
 def writer(
@@ -374,31 +522,90 @@ def _npz_files(out: Path) -> list[Path]:
     return sorted(p for p in out.glob("frame_*.npz") if _FRAME_FILE.fullmatch(p.name))
 
 
-def _read_h5(path: Path) -> list[dict[str, Any]]:
+def _h5_entries(index: Path) -> list[tuple[str | None, Callable[[], dict[str, Any]]]]:
+    """(file name relative to the folder, or None for a frame stored in the index itself (the
+    older layout), and a function that reads it) of every frame listed in the HDF5 index."""
     import h5py
 
     try:
+        with h5py.File(index, "r") as f:
+            frames = f["frames"]
+            names = sorted(frames)
+            links = [frames.get(n, getlink=True) for n in names]
+    except _PATH_ERRORS:
+        raise
+    except Exception as e:  # h5py's errors of a damaged file, a missing group
+        raise damaged(index, "HDF5 frame file", e) from None
+    entries: list[tuple[str | None, Callable[[], dict[str, Any]]]] = []
+    for name, link in zip(names, links, strict=True):
+        if isinstance(link, h5py.ExternalLink):
+            path = index.parent / link.filename
+            entries.append((link.filename, lambda p=path, g=link.path: _read_h5_group(p, g)))
+        else:
+            entries.append((None, lambda g=f"frames/{name}": _read_h5_group(index, g)))
+    return entries
+
+
+def _read_h5_group(path: Path, group: str) -> dict[str, Any]:
+    import h5py
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such frame file")
+    try:
         with h5py.File(path, "r") as f:
-            frames = [
-                ({k: g[k][()] for k in g} | {"time": g.attrs["time"], "step": g.attrs["step"]})
-                for _, g in sorted(f["frames"].items())
-            ]
+            g = f[group]
+            frame = {k: g[k][()] for k in g} | dict(g.attrs)
     except _PATH_ERRORS:
         raise
     except Exception as e:  # h5py's errors of a damaged file, a missing group or attribute
         raise damaged(path, "HDF5 frame file", e) from None
-    return [_checked_frame(f, path) for f in frames]
+    return _checked_frame(frame, path)
 
 
-def read_frames(out: str | Path) -> list[dict[str, Any]]:
-    """The frames in folder `out` (whichever format is there), in order. A damaged frame file
-    (truncated, corrupted, a field missing) raises ValueError naming it."""
+class Frames(Sequence[dict[str, Any]]):
+    """The frames of a folder, read one at a time when indexed or iterated (nothing is kept
+    in memory): len(), frames[i], frames[-1], slices (another lazy Frames) and iteration."""
+
+    def __init__(self, readers: Sequence[Callable[[], dict[str, Any]]]):
+        self._readers = list(readers)
+
+    def __len__(self) -> int:
+        return len(self._readers)
+
+    @overload
+    def __getitem__(self, i: int) -> dict[str, Any]: ...
+    @overload
+    def __getitem__(self, i: slice) -> Frames: ...
+    def __getitem__(self, i: int | slice) -> dict[str, Any] | Frames:
+        if isinstance(i, slice):
+            return Frames(self._readers[i])
+        return self._readers[i]()
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        for read in self._readers:
+            yield read()
+
+    def __repr__(self) -> str:
+        return f"<sloshy.io.Frames: {len(self)} frames>"
+
+
+def read_frames(out: str | Path) -> Frames:
+    """The frames in folder `out` (whichever format is there), in order, as a lazy sequence:
+    the index is read now, each frame only when indexed or iterated over, so a long run never
+    has to fit in memory (`list(read_frames(out))` loads them all). A damaged index raises
+    ValueError now, a damaged frame file (truncated, corrupted, a field missing) when it is
+    read, naming it."""
     out = Path(out)
     if (out / "series.pvd").exists():
-        return [_read_vtu_frame(out / name, t) for t, name in _read_pvd(out / "series.pvd")]
-    if (out / "frames.h5").exists():
-        return _read_h5(out / "frames.h5")
+        return Frames(
+            [
+                lambda p=out / name, t=t: _read_vtu_frame(p, t)
+                for t, name in _read_pvd(out / "series.pvd")
+            ]
+        )
+    if (out / H5_INDEX).exists():
+        return Frames([read for _, read in _h5_entries(out / H5_INDEX)])
     files = _npz_files(out)
     if files:
-        return [_read_npz_frame(p) for p in files]
+        return Frames([lambda p=p: _read_npz_frame(p) for p in files])
     raise FileNotFoundError(f"{out}: no frames (series.pvd, frames.h5 or frame_*.npz)")
