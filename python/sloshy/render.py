@@ -54,12 +54,14 @@ def render(
     import matplotlib.pyplot as plt
 
     out = Path(out)
-    frames = read_frames(out)
-    if len(frames) > max_frames:  # keep the file small: every k-th frame, always the last
+    series = read_frames(out)  # lazy: each frame below is read once, then kept for the passes
+    if len(series) > max_frames:  # keep the file small: every k-th frame, always the last
         keep = np.unique(
-            np.append(np.linspace(0, len(frames) - 1, max_frames).astype(int), len(frames) - 1)
+            np.append(np.linspace(0, len(series) - 1, max_frames).astype(int), len(series) - 1)
         )
-        frames = [frames[i] for i in keep]
+        frames = [series[int(i)] for i in keep]
+    else:
+        frames = list(series)
     path = Path(path) if path is not None else out / "animation.gif"
     if path.suffix not in (".gif", ".mp4"):
         raise ValueError(f"path: must end in .gif or .mp4, got {path.name!r}")
