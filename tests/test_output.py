@@ -99,13 +99,32 @@ def test_xdmf_lists_every_frame_with_its_datasets(tmp_path):
         info = {i.get("Name"): i.get("Value") for i in g.findall("Information")}
         assert float(info["h"]) == w.h and info["kernel"] == w.kernel
         items = g.findall(".//DataItem")
-        assert len(items) == 5
+        assert len(items) == 6  # vertices, positions, 4 fields
         for d in items:
             file, path = d.text.split(":")
             with h5py.File(tmp_path / file, "r") as h:
                 shape = tuple(int(s) for s in d.get("Dimensions").split())
                 assert h[path].shape == shape
                 assert h[path].dtype.itemsize == int(d.get("Precision"))
+
+
+def test_xdmf_reads_with_meshio(tmp_path):
+    """An XDMF reader other than ours (meshio's) finds the particles and the point data."""
+    from meshio.xdmf import TimeSeriesReader
+
+    _write(tmp_path, "hdf5", n=3)
+    frames = io.read_frames(tmp_path)
+    with TimeSeriesReader(tmp_path / "frames.xdmf") as r:
+        points, cells = r.read_points_cells()
+        np.testing.assert_array_equal(points, frames[0]["positions"])
+        assert cells[0].type == "vertex" and len(cells[0].data) == len(points)
+        assert r.num_steps == 3
+        for k in range(3):
+            t, pd, _ = r.read_data(k)
+            assert t == frames[k]["time"]
+            np.testing.assert_array_equal(pd["velocity"], frames[k]["velocities"])
+            np.testing.assert_array_equal(pd["pressure"], frames[k]["pressure"])
+            assert pd["kind"].dtype == np.int8
 
 
 @pytest.mark.parametrize("fmt", io.FORMATS)

@@ -385,8 +385,9 @@ class NpzWriter(_Writer):
 
 class Hdf5Writer(_Writer):
     """frames.h5, the index: group /frames with external links 00000, ... to one HDF5 file
-    per frame, frames.h5.d/frame_00000.h5, ... (a dataset per field at its root, and time,
-    step, h, mass, spacing and kernel as its attributes), and datasets /time and /step of
+    per frame, frames.h5.d/frame_00000.h5, ... (a dataset per field at its root, the
+    Polyvertex connectivity `vertices` for XDMF, and time, step, h, mass, spacing and kernel
+    as its attributes), and datasets /time and /step of
     every frame; plus frames.xdmf, the XDMF description ParaView opens. A frame's file is
     written to a temporary name and renamed, then frames.h5 and frames.xdmf are rewritten the
     same way: the index opens and lists only complete frames whenever the writer stops."""
@@ -425,6 +426,13 @@ class Hdf5Writer(_Writer):
             with self._h5py.File(tmp, "w") as h:
                 for field in FIELDS:
                     h.create_dataset(field, data=f[field], compression="gzip", compression_opts=1)
+                # the Polyvertex connectivity frames.xdmf needs (XDMF readers require it)
+                h.create_dataset(
+                    "vertices",
+                    data=np.arange(len(f["kind"]), dtype=np.int32).reshape(-1, 1),
+                    compression="gzip",
+                    shuffle=True,
+                )
                 h.attrs["time"] = f["time"]
                 h.attrs["step"] = f["step"]
                 for key in FIELD_DATA:
@@ -483,17 +491,18 @@ def _xdmf(entries: list[tuple[float, int, str, int]], attrs: list[dict[str, Any]
     for k, ((t, step, name, n), a) in enumerate(zip(entries, attrs, strict=True)):
         grid = ET.SubElement(coll, "Grid", Name=f"frame_{k:05d}", GridType="Uniform")
         ET.SubElement(grid, "Time", Value=repr(float(t)))
-        ET.SubElement(
+        topo = ET.SubElement(
             grid, "Topology", TopologyType="Polyvertex", NumberOfElements=str(n),
             NodesPerElement="1",
         )  # fmt: skip
+        item(topo, "", name, "vertices", f"{n} 1", "Int", 4)
         item(ET.SubElement(grid, "Geometry", GeometryType="XY"), "", name, "positions",
              f"{n} 2", "Float", 8)  # fmt: skip
         for field, label, kind, dims, nt, prec in (
             ("velocities", "velocity", "Vector", f"{n} 2", "Float", 8),
             ("density", "density", "Scalar", str(n), "Float", 8),
             ("pressure", "pressure", "Scalar", str(n), "Float", 8),
-            ("kind", "kind", "Scalar", str(n), "Char", 1),
+            ("kind", "kind", "Scalar", str(n), "Int", 1),
         ):
             at = ET.SubElement(grid, "Attribute", Name=label, AttributeType=kind, Center="Node")
             item(at, label, name, field, dims, nt, prec)
@@ -554,7 +563,7 @@ def _read_h5_group(path: Path, group: str) -> dict[str, Any]:
     try:
         with h5py.File(path, "r") as f:
             g = f[group]
-            frame = {k: g[k][()] for k in g} | dict(g.attrs)
+            frame = {k: g[k][()] for k in g if k in FIELDS} | dict(g.attrs)
     except _PATH_ERRORS:
         raise
     except Exception as e:  # h5py's errors of a damaged file, a missing group or attribute
