@@ -9,15 +9,15 @@ name and the particle `spacing` (what ParaView's SPH interpolation needs): .vtu 
 
 Every format is crash-safe in the same way: each frame's file is written to a temporary name
 and renamed into place, and then the index (series.pvd, frames.h5) is rewritten the same way,
-so whenever a run stops (Ctrl-C, an exception, SIGKILL, a power cut once the OS has written its
-caches) the folder holds an index that opens and lists exactly the complete frames. HDF5
-output is frames.h5, the index, whose /frames/00000, ... are external links to one small HDF5
-file per frame in frames.h5.d/ (h5py and ParaView follow them: f["frames/00000/positions"]),
-plus frames.xdmf, an XDMF temporal collection of Polyvertex grids that ParaView opens
-(File > Open > frames.xdmf, "Xdmf Reader"); frames.xdmf is rewritten right after the index, so
-an interrupted run can leave it one frame behind frames.h5, never ahead. Writing a frame costs
-the same whatever the number of frames before it. A frame file that is truncated or corrupted
-raises ValueError naming the file and the problem.
+so whenever a run stops (Ctrl-C, an exception, SIGKILL) the folder holds an index that opens
+and lists exactly the complete frames. HDF5 output is frames.h5, the index, whose
+/frames/00000, ... are external links to one small HDF5 file per frame in frames.h5.d/ (h5py
+follows them: f["frames/00000/positions"]), plus frames.xdmf, an XDMF temporal collection of
+Polyvertex grids that ParaView opens (File > Open > frames.xdmf, an Xdmf reader); it is
+rewritten right after the index, so an interrupted run can leave it one frame behind
+frames.h5, never ahead. No frame's data is ever rewritten (the two indexes are: about 45 ms
+at 2,000 frames). A frame file that is truncated or corrupted raises ValueError naming the
+file and the problem.
 
     writer = sloshy.io.writer("out/", "vtk")   # replaces the frames in out/
     writer.write(world)          # one frame
@@ -398,7 +398,8 @@ class Hdf5Writer(_Writer):
         self._h5py = h5py
         #: (time, step, file name relative to out, number of particles) of every frame
         self.entries: list[tuple[float, int, str, int]] = []
-        self.attrs: list[dict[str, Any]] = []
+        #: the XDMF <Grid> of every frame, serialised once (frames.xdmf is their concatenation)
+        self.grids: list[bytes] = []
         super().__init__(out, append, after)
         self.path = self.out / H5_INDEX
 
@@ -414,8 +415,7 @@ class Hdf5Writer(_Writer):
                 continue
             if key is None:  # a frame of the older one-file layout: moved to its own file
                 key = self._write_frame_file(f, i)
-            self.entries.append((f["time"], f["step"], key, len(f["kind"])))
-            self.attrs.append({k: f[k] for k in FIELD_DATA if k in f})
+            self._add(f, key)
             self.frames.append((f["time"], f["step"]))
         self._write_index()
 
@@ -444,10 +444,15 @@ class Hdf5Writer(_Writer):
 
     def _write(self, f: dict[str, Any], k: int) -> Path:
         name = self._write_frame_file(f, k)
-        self.entries.append((f["time"], f["step"], name, len(f["kind"])))
-        self.attrs.append({key: f[key] for key in FIELD_DATA})
+        self._add(f, name)
         self._write_index()
         return self.out / name
+
+    def _add(self, f: dict[str, Any], name: str) -> None:
+        entry = (f["time"], f["step"], name, len(f["kind"]))
+        self.entries.append(entry)
+        attrs = {key: f[key] for key in FIELD_DATA if key in f}
+        self.grids.append(ET.tostring(_xdmf_grid(len(self.grids), *entry, attrs)))
 
     def _write_index(self) -> None:
         def write(tmp):
@@ -460,23 +465,24 @@ class Hdf5Writer(_Writer):
                 h.attrs["layout"] = "sloshy frames: one external link per frame"
 
         _atomic_write(self.out / H5_INDEX, write)
-        tree = ET.ElementTree(_xdmf(self.entries, self.attrs))
-        _atomic_write(self.out / XDMF, lambda tmp: tree.write(tmp, xml_declaration=True))
+        doc = b"".join([_XDMF_HEAD, *self.grids, _XDMF_TAIL])
+        _atomic_write(self.out / XDMF, lambda tmp: Path(tmp).write_bytes(doc))
 
 
-def _xdmf(entries: list[tuple[float, int, str, int]], attrs: list[dict[str, Any]]) -> ET.Element:
-    """The XDMF 3 document of HDF5 frames `entries`: a temporal collection of Polyvertex
-    grids whose data items point into each frame's file (not through the index's links)."""
-    root = ET.Element("Xdmf", Version="3.0")
-    coll = ET.SubElement(
-        ET.SubElement(root, "Domain"),
-        "Grid",
-        Name="frames",
-        GridType="Collection",
-        CollectionType="Temporal",
-    )
+#: frames.xdmf around its grids: XDMF 3, a temporal collection of Polyvertex grids
+_XDMF_HEAD = (
+    b"<?xml version='1.0' encoding='us-ascii'?>\n<Xdmf Version=\"3.0\"><Domain>"
+    b'<Grid Name="frames" GridType="Collection" CollectionType="Temporal">\n'
+)
+_XDMF_TAIL = b"</Grid></Domain></Xdmf>\n"
 
-    def item(parent, name, file, field, dims, number_type, precision):
+
+def _xdmf_grid(k: int, t: float, step: int, name: str, n: int, attrs: dict[str, Any]) -> ET.Element:
+    """The XDMF <Grid> of HDF5 frame number k (time t, n particles, file `name`, relative to
+    the folder): data items point into the frame's own file, not through the index's links,
+    and the field data (h, mass, spacing, kernel) and step are <Information> elements."""
+
+    def item(parent, field, dims, number_type, precision):
         d = ET.SubElement(
             parent,
             "DataItem",
@@ -485,31 +491,28 @@ def _xdmf(entries: list[tuple[float, int, str, int]], attrs: list[dict[str, Any]
             Precision=str(precision),
             Dimensions=dims,
         )
-        d.text = f"{file}:/{field}"
-        return d
+        d.text = f"{name}:/{field}"
 
-    for k, ((t, step, name, n), a) in enumerate(zip(entries, attrs, strict=True)):
-        grid = ET.SubElement(coll, "Grid", Name=f"frame_{k:05d}", GridType="Uniform")
-        ET.SubElement(grid, "Time", Value=repr(float(t)))
-        topo = ET.SubElement(
-            grid, "Topology", TopologyType="Polyvertex", NumberOfElements=str(n),
-            NodesPerElement="1",
-        )  # fmt: skip
-        item(topo, "", name, "vertices", f"{n} 1", "Int", 4)
-        item(ET.SubElement(grid, "Geometry", GeometryType="XY"), "", name, "positions",
-             f"{n} 2", "Float", 8)  # fmt: skip
-        for field, label, kind, dims, nt, prec in (
-            ("velocities", "velocity", "Vector", f"{n} 2", "Float", 8),
-            ("density", "density", "Scalar", str(n), "Float", 8),
-            ("pressure", "pressure", "Scalar", str(n), "Float", 8),
-            ("kind", "kind", "Scalar", str(n), "Int", 1),
-        ):
-            at = ET.SubElement(grid, "Attribute", Name=label, AttributeType=kind, Center="Node")
-            item(at, label, name, field, dims, nt, prec)
-        ET.SubElement(grid, "Information", Name="step", Value=str(int(step)))
-        for key, v in a.items():
-            ET.SubElement(grid, "Information", Name=key, Value=repr(v) if key != "kernel" else v)
-    return root
+    grid = ET.Element("Grid", Name=f"frame_{k:05d}", GridType="Uniform")
+    ET.SubElement(grid, "Time", Value=repr(float(t)))
+    topo = ET.SubElement(
+        grid, "Topology", TopologyType="Polyvertex", NumberOfElements=str(n), NodesPerElement="1"
+    )
+    item(topo, "vertices", f"{n} 1", "Int", 4)
+    item(ET.SubElement(grid, "Geometry", GeometryType="XY"), "positions", f"{n} 2", "Float", 8)
+    for field, label, kind, dims, nt, prec in (
+        ("velocities", "velocity", "Vector", f"{n} 2", "Float", 8),
+        ("density", "density", "Scalar", str(n), "Float", 8),
+        ("pressure", "pressure", "Scalar", str(n), "Float", 8),
+        ("kind", "kind", "Scalar", str(n), "Int", 1),
+    ):
+        at = ET.SubElement(grid, "Attribute", Name=label, AttributeType=kind, Center="Node")
+        item(at, field, dims, nt, prec)
+    ET.SubElement(grid, "Information", Name="step", Value=str(int(step)))
+    for key, v in attrs.items():
+        ET.SubElement(grid, "Information", Name=key, Value=v if key == "kernel" else repr(v))
+    grid.tail = "\n"
+    return grid
 
 
 def writer(
