@@ -186,6 +186,9 @@ def test_hdf5_killed_writer_leaves_a_complete_index(tmp_path):
         # and a resumed writer continues the series from there
         with io.writer(out, "hdf5", append=True) as wr:
             assert wr.frames[-1][1] == steps[-1]
+    # a new series removes everything, the temporary files of the killed writers too
+    io.writer(out, "hdf5").close()
+    assert list(out.iterdir()) == []
 
 
 def test_hdf5_exception_between_frames_keeps_the_frames(tmp_path):

@@ -220,10 +220,19 @@ H5_INDEX, H5_DIR, XDMF = "frames.h5", "frames.h5.d", "frames.xdmf"
 _H5_FRAME_FILE = re.compile(r"(frame_\d{5,}\.h5)|(\.frame_\d{5,}\.h5\..*\.h5)")
 
 
+#: The temporary files _atomic_write leaves behind a writer killed mid-write.
+_STALE = re.compile(r"\.(frame_\d{5,}\.(vtu|npz)|series\.pvd|frames\.h5|frames\.xdmf)\..+")
+
+
 def _clear(out: Path) -> None:
-    """Removes the frame output of any format from folder `out` (nothing else)."""
+    """Removes the frame output of any format from folder `out` (nothing else), and the
+    temporary files of a writer killed there."""
     for p in out.iterdir():
-        if _FRAME_FILE.fullmatch(p.name) or p.name in ("series.pvd", H5_INDEX, XDMF):
+        if p.is_file() and (
+            _FRAME_FILE.fullmatch(p.name)
+            or _STALE.fullmatch(p.name)
+            or p.name in ("series.pvd", H5_INDEX, XDMF)
+        ):
             p.unlink()
     h5dir = out / H5_DIR
     if h5dir.is_dir():
