@@ -69,7 +69,7 @@ class SphWorld:
         solver: Literal["wcsph", "delta_sph", "dfsph"] = "wcsph",
         time_step: Literal["fixed", "adaptive"] = "fixed",
         dt_safety: float = 1.0,
-        density_diffusion: float = 0.2,
+        density_diffusion: float = 0.1,
         density_tolerance: float = 0.001,
         max_iterations: int = 100,
         preflight: Literal["warn", "error", "off"] = "warn",
