@@ -30,6 +30,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     mass: T,
     /// The density a particle inside a full lattice at rest sums to, m0 sum_k W(|k| dx).
     lattice_density: f64,
+    /// sum_k W(|k| dx) over a full lattice (1 / dx^2 for an exact kernel).
+    lattice_sum: f64,
     eos: Tait<T>,
     nu: T,
     /// The time step of the next (adaptive: the last) step, in precision T and in f64.
@@ -174,6 +176,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             kernel,
             mass,
             lattice_density,
+            lattice_sum,
             eos,
             nu: T::from_f64(params.viscosity),
             dt: T::from_f64(params.dt),
@@ -789,7 +792,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             kernel: &self.kernel,
             mass: self.mass,
             lattice_density: self.lattice_density,
-            kernel_lattice_sum: self.lattice_density / self.mass.to_f64(),
+            kernel_lattice_sum: self.lattice_sum,
             fluid: &self.fluid,
             grid: &self.grid,
             walls: &self.walls,

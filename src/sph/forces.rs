@@ -20,8 +20,9 @@ use rayon::prelude::*;
 pub enum ForceMode<T: Real> {
     /// The pressure force (WCSPH with summation density).
     Pressure,
-    /// The pressure force, and the density rate of the continuity equation with density
-    /// diffusion (delta-SPH).
+    /// No pressure force: only the density rate of the continuity equation with density
+    /// diffusion (delta-SPH's pass after the velocity update; pass nu = 0 and g = 0 for it
+    /// to compute nothing else).
     Continuity(Diffusion<T>),
     /// No pressure force: an incompressible solver adds it afterwards (DFSPH).
     NoPressure,
@@ -34,8 +35,8 @@ pub enum ForceMode<T: Real> {
 ///
 /// the sums over fluid and boundary neighbours j != i. The pressure term is pairwise
 /// antisymmetric (Monaghan 1992), and so is the viscous term with rho_ij = (rho_i + rho_j) / 2,
-/// so momentum is conserved. With [`ForceMode::Continuity`] the same pass also writes the
-/// density rate to `drho`,
+/// so momentum is conserved. With [`ForceMode::Continuity`] the pass writes the density rate to
+/// `drho` instead of the pressure force,
 ///
 ///   drho_i/dt = m0 sum_j v_ij . grad W_ij + D_i
 ///
@@ -82,7 +83,7 @@ pub fn forces<T: Real, K: Kernel>(
         ($v:literal, $s:literal, $p:literal) => {
             match mode {
                 ForceMode::Pressure => go!($v, $s, $p, true, false),
-                ForceMode::Continuity(_) => go!($v, $s, $p, true, true),
+                ForceMode::Continuity(_) => go!($v, $s, $p, false, true),
                 ForceMode::NoPressure => go!($v, $s, $p, false, false),
             }
         };
