@@ -93,7 +93,7 @@ def dam_break(
     wall_layers: int | None = None,
     **params: Any,
 ) -> SphWorld:
-    """The seed's dam break (initScene): a res_x x res_y tank of unit cells with fixed
+    """The seed's dam break: a res_x x res_y tank of unit cells with fixed
     particles along floor, roof and both walls, and a fluid_width x fluid_height block of fluid
     in the lower-left corner, moved up and right past the wall.
 
