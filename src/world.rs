@@ -19,9 +19,20 @@ use crate::solver::{Methods, Phase, SolverStats};
 use crate::sph::{self, Fault, Shifting};
 use crate::timestep::{self, StepLimits};
 use std::ops::Range;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// A 2D SPH world: fluid particles, fixed boundary particles and the solver state, in
 /// precision `T` with kernel `K`.
+/// Bit t set for each rayon worker t that took part in a pass (a copy keeps the bits).
+#[derive(Debug, Default)]
+struct ThreadMask(AtomicU64);
+
+impl Clone for ThreadMask {
+    fn clone(&self) -> Self {
+        Self(AtomicU64::new(self.0.load(Ordering::Relaxed)))
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct World<T: Real, K: Kernel = CubicSpline> {
     params: Params,
@@ -46,6 +57,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     fluid: Fluid<T>,
     /// Fluid accelerations of the step in progress.
     acc: Vec<T::V>,
+    /// Bit t set for each rayon worker t that computed part of the last force pass.
+    force_threads: ThreadMask,
     /// The next positions and velocities (the re-sorted ones, then the integrated ones), until
     /// a swap makes them current.
     next_x: Vec<T::V>,
@@ -188,6 +201,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             origin,
             fluid: Fluid::default(),
             acc: Vec::new(),
+            force_threads: ThreadMask::default(),
             next_x: Vec::new(),
             next_v: Vec::new(),
             shift: Vec::new(),
@@ -527,6 +541,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             walls: &mut self.walls,
             lists: &mut self.lists,
             acc: &mut self.acc,
+            threads: &self.force_threads.0,
         };
         f(self.method.get::<K>(), &mut ph)
     }
@@ -572,6 +587,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// viscous term compiled out when nu = 0); then the concentration gradient of particle
     /// shifting, when on.
     pub fn compute_forces(&mut self) {
+        self.force_threads.0.store(0, Ordering::Relaxed);
         self.with_method(|m, ph| m.forces(ph));
         if self.params.particle_shifting > 0.0 {
             self.shift.resize(self.fluid.len(), T::V::ZERO);
@@ -903,6 +919,12 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// [`World::set_dt`] sets.
     pub fn dt(&self) -> f64 {
         self.params.dt
+    }
+
+    /// How many rayon workers computed part of the last step's force pass (0 before the
+    /// first step): whether the work really split across threads, for determinism tests.
+    pub fn force_pass_threads(&self) -> u32 {
+        self.force_threads.0.load(Ordering::Relaxed).count_ones()
     }
 
     /// The length of the last step taken (before the first step: [`World::dt`]).

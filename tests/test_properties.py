@@ -23,6 +23,13 @@ sizes = st.integers(2, 9)
 jitters = st.floats(0.0, 0.45)
 precisions = st.sampled_from(["f64", "f32"])
 DX = 0.5
+#: Every solver x wall model: the properties below hold for each (DESIGN.md section 5).
+METHODS = [
+    {"solver": solver, "wall_model": wall}
+    for solver in ("wcsph", "delta_sph", "dfsph")
+    for wall in ("summation", "adami")
+]
+methods = st.sampled_from(METHODS)
 EPS = {"f64": float(np.finfo(np.float64).eps), "f32": float(np.finfo(np.float32).eps)}
 
 
@@ -96,12 +103,15 @@ def _momentum_drift(w: sloshy.SphWorld, steps: int) -> tuple[float, float]:
     ny=sizes,
     jitter=st.floats(0.05, 0.45),
     nu=st.sampled_from([0.0, 0.08, 1.0]),
+    solver=st.sampled_from(["wcsph", "delta_sph", "dfsph"]),
 )
-def test_momentum_is_conserved_to_round_off(seed, nx, ny, jitter, nu):
+def test_momentum_is_conserved_to_round_off(seed, nx, ny, jitter, nu, solver):
     # No gravity, no walls: pressure and (symmetric) viscous forces are pairwise
-    # antisymmetric, so the total momentum changes only by summation round-off. Unclamped
-    # pressure, so that free-surface tension acts too.
-    w = _free_blob(seed, nx, ny, jitter, viscosity=nu, clamp_pressure=False)
+    # antisymmetric, so the total momentum changes only by summation round-off; for every
+    # solver (delta-SPH's diffusion changes densities only, DFSPH's pressure acceleration
+    # -m0 (k_i + k_j) grad W_ij is antisymmetric too). Unclamped pressure, so that
+    # free-surface tension acts too. (With walls no solver conserves momentum: walls push.)
+    w = _free_blob(seed, nx, ny, jitter, viscosity=nu, clamp_pressure=False, solver=solver)
     drift, scale = _momentum_drift(w, 20)
     assert drift <= 1e-13 * scale
 
@@ -267,15 +277,22 @@ def _run(fluid, vel, walls, steps=15, **kw):
 
 
 @settings(max_examples=examples(20))
-@given(seed=seeds, nx=sizes, ny=sizes, jitter=st.floats(0.01, 0.45), precision=precisions)
-def test_permutation_invariance_row_for_row(seed, nx, ny, jitter, precision):
+@given(
+    seed=seeds,
+    nx=sizes,
+    ny=sizes,
+    jitter=st.floats(0.01, 0.45),
+    precision=precisions,
+    method=methods,
+)
+def test_permutation_invariance_row_for_row(seed, nx, ny, jitter, precision, method):
     # Within a grid cell particles are ordered by position, so the sums, and hence the results,
     # do not depend on the order particles were added in: bitwise, row for row.
     rng = np.random.default_rng(seed)
     fluid, vel, walls = _scene(rng, nx, ny, jitter)
-    a = _run(fluid, vel, walls, precision=precision)
+    a = _run(fluid, vel, walls, precision=precision, **method)
     pf, pb = rng.permutation(len(fluid)), rng.permutation(len(walls))
-    b = _run(fluid[pf], vel[pf], walls[pb], precision=precision)
+    b = _run(fluid[pf], vel[pf], walls[pb], precision=precision, **method)
     for name in ("positions", "velocities", "densities", "pressures"):
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name)[pf], err_msg=name)
     np.testing.assert_array_equal(b.boundary_densities, a.boundary_densities[pb])
@@ -288,13 +305,14 @@ def test_permutation_invariance_row_for_row(seed, nx, ny, jitter, precision):
     nx=sizes,
     ny=sizes,
     shift=st.tuples(st.floats(-50, 50), st.floats(-50, 50)),
+    method=methods,
 )
-def test_translation_invariance(seed, nx, ny, shift):
+def test_translation_invariance(seed, nx, ny, shift, method):
     rng = np.random.default_rng(seed)
     fluid, vel, walls = _scene(rng, nx, ny, 0.3)
     s = np.asarray(shift)
-    a = _run(fluid, vel, walls)
-    b = _run(fluid + s, vel, walls + s)
+    a = _run(fluid, vel, walls, **method)
+    b = _run(fluid + s, vel, walls + s, **method)
     # Only round-off of the shifted coordinates differs: |x| <= 60 gives ulp ~ 1e-14, amplified
     # over 15 steps by a few orders at most.
     np.testing.assert_allclose(b.positions - s, a.positions, rtol=0, atol=1e-9)
@@ -303,8 +321,8 @@ def test_translation_invariance(seed, nx, ny, shift):
 
 
 @settings(max_examples=examples(15))
-@given(seed=seeds, half=st.integers(1, 5), ny=sizes, on_axis=st.booleans())
-def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis):
+@given(seed=seeds, half=st.integers(1, 5), ny=sizes, on_axis=st.booleans(), method=methods)
+def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis, method):
     # A scene symmetric about x = 0 (fluid, velocities and walls); gravity along -y.
     rng = np.random.default_rng(seed)
     right = jittered_block(rng, half, ny, 0.5, 0.3, origin=(0.1, 0.0))
@@ -318,7 +336,7 @@ def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis):
         vel = np.vstack([vel, np.stack([np.zeros(ny), rng.uniform(-1, 1, ny)], axis=1)])
     width = 2 * (half * 0.5 + 1.5)
     walls = sloshy.sample_box_walls((-width / 2, -1.0), (width, ny * 0.5 + 4.0), 0.5, 2)
-    w = _run(fluid, vel, walls, steps=40)
+    w = _run(fluid, vel, walls, steps=40, **method)
     x, v, n = w.positions, w.velocities, len(right)
     # Mirrored pairs see mirrored sums in another order: round-off (1e-16) grows over 40
     # steps to about 1e-12 in x and 1e-7 in v (measured), far below any real asymmetry.
@@ -329,17 +347,42 @@ def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis):
         np.testing.assert_allclose(x[2 * n :, 0], 0.0, atol=1e-9)
 
 
-@settings(max_examples=examples(10))
-@given(seed=seeds, nx=sizes, ny=sizes, precision=precisions, threads=st.sampled_from([2, 3]))
-def test_thread_count_gives_bitwise_equal_results(seed, nx, ny, precision, threads):
-    rng = np.random.default_rng(seed)
-    fluid, vel, walls = _scene(rng, 2 * nx, 2 * ny, 0.3)
-    a = _run(fluid, vel, walls, steps=30, precision=precision, threads=1)
-    b = _run(fluid, vel, walls, steps=30, precision=precision, threads=threads)
-    for name in ("positions", "velocities", "densities", "pressures", "boundary_densities"):
+#: The smallest piece of a parallel pass (src/particles.rs MIN_LEN: neighbour, density and
+#: force passes), of the element-wise passes (equation of state, DFSPH's stiffness updates:
+#: 1024) and of DFSPH's error sums (4096 per chunk). The thread test's world has more than
+#: three times the largest, so that with 3 threads every kind of pass is cut into pieces
+#: that different threads run.
+CHUNKS = {"particle passes": 256, "element-wise passes": 1024, "error sums": 4096}
+THREAD_NX, THREAD_NY = 120, 110  # 13,200 fluid particles
+STEPS = 12
+
+
+@pytest.mark.parametrize("precision", ["f64", "f32"])
+@pytest.mark.parametrize("method", METHODS, ids=lambda m: f"{m['solver']}-{m['wall_model']}")
+def test_thread_count_gives_bitwise_equal_results(method, precision):
+    """1 and 3 threads give bitwise equal states, for every solver x wall model, on a world
+    large enough that the passes split (checked: more than one worker computed the force
+    pass)."""
+    assert THREAD_NX * THREAD_NY > 3 * max(CHUNKS.values())
+    rng = np.random.default_rng(7)
+    fluid, vel, walls = _scene(rng, THREAD_NX, THREAD_NY, 0.3)
+    a = _run(fluid, vel, walls, steps=STEPS, precision=precision, threads=1, **method)
+    b = _run(fluid, vel, walls, steps=0, precision=precision, threads=3, **method)
+    workers = []
+    for _ in range(STEPS):
+        b.step()
+        workers.append(b.force_pass_threads)
+    assert a.force_pass_threads == 1
+    # how many of the 3 workers get pieces is up to work stealing (measured on 2 cores: 1 to
+    # 3 per step); the test needs the pieces to have been run by more than one thread
+    assert max(workers) >= 2, f"the work never split across threads: {workers}"
+    for name in ("positions", "velocities", "densities", "pressures", "boundary_densities",
+                 "boundary_pressures"):  # fmt: skip
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     assert a.kinetic_energy() == b.kinetic_energy()
     np.testing.assert_array_equal(a.linear_momentum(), b.linear_momentum())
+    if method["solver"] == "dfsph":
+        assert a.solver_stats() == b.solver_stats()
 
 
 @settings(max_examples=examples(10))

@@ -805,6 +805,13 @@ impl SphWorld {
         self.with_world(|world| with!(world, w => w.dt()))
     }
 
+    /// How many worker threads computed part of the last step's force pass (0 before the
+    /// first step; at most `threads`): whether the work really split across threads.
+    #[getter]
+    fn force_pass_threads(&self) -> PyResult<u32> {
+        self.with_world(|world| with!(world, w => w.force_pass_threads()))
+    }
+
     /// The length of the last step taken (the adaptive step, or a fixed dt).
     #[getter]
     fn last_dt(&self) -> PyResult<f64> {

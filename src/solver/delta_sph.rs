@@ -110,6 +110,7 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
             None,
             &mut self.scratch,
             &mut self.rate,
+            None,
         );
         sph::advance_density(
             ph.dt,

@@ -12,6 +12,7 @@ use crate::params::{Params, WallModel};
 use crate::particles::{Fluid, Walls};
 use crate::real::Real;
 use crate::sph::{self, ForceMode, Shifting};
+use std::sync::atomic::AtomicU64;
 
 /// The general stability-limit coefficients (acoustic, viscous, force): a Courant number of 1
 /// (Courant, Friedrichs & Lewy 1928; 1.0 h / (c0 + |v|)), the explicit diffusion bound
@@ -77,6 +78,8 @@ pub struct Phase<'a, T: Real, K: Kernel> {
     pub lists: &'a mut NeighborLists,
     /// Fluid accelerations of the step in progress.
     pub acc: &'a mut Vec<T::V>,
+    /// Bit t set for each rayon worker t that took part in the last force pass.
+    pub threads: &'a AtomicU64,
 }
 
 impl<T: Real, K: Kernel> Phase<'_, T, K> {
@@ -151,6 +154,7 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             (self.params.neighbor_lists && lists_recorded).then_some(&*self.lists),
             self.acc,
             rate,
+            Some(self.threads),
         );
     }
 }

@@ -14,6 +14,7 @@ use crate::params::ViscosityForm;
 use crate::particles::{FluidView, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What the force pass computes besides the body force and viscosity.
 #[derive(Clone, Copy, Debug)]
@@ -42,7 +43,8 @@ pub enum ForceMode<T: Real> {
 ///
 /// (walls with their prescribed velocity; D_i from [`Diffusion`]); `drho` is not touched
 /// otherwise. The viscous sum is compiled out when nu = 0, and the viscosity form and the mode
-/// are chosen here, once, not per pair.
+/// are chosen here, once, not per pair. With `threads`, the pass sets bit t of it for every
+/// rayon worker t that computed part of it.
 #[allow(clippy::too_many_arguments)]
 pub fn forces<T: Real, K: Kernel>(
     kernel: &SmoothingKernel<T, K>,
@@ -56,6 +58,7 @@ pub fn forces<T: Real, K: Kernel>(
     lists: Option<&NeighborLists>,
     acc: &mut [T::V],
     drho: &mut [T],
+    threads: Option<&AtomicU64>,
 ) {
     let diffusion = match mode {
         ForceMode::Continuity(d) => d,
@@ -76,7 +79,7 @@ pub fn forces<T: Real, K: Kernel>(
     let args = (fluid, boundary, lists);
     macro_rules! go {
         ($v:literal, $s:literal, $p:literal, $pr:literal, $ct:literal) => {
-            forces_impl::<T, K, $v, $s, $p, $pr, $ct>(kernel, c, args, acc, drho)
+            forces_impl::<T, K, $v, $s, $p, $pr, $ct>(kernel, c, args, acc, drho, threads)
         };
     }
     macro_rules! by_mode {
@@ -160,6 +163,7 @@ fn forces_impl<
     (fluid, boundary, lists): ForceViews<'_, T>,
     acc: &mut [T::V],
     drho: &mut [T],
+    threads: Option<&AtomicU64>,
 ) {
     // pair (i, j): one square root, one kernel derivative, one division per term kind.
     // Coincident particles (r = 0) exert no force on each other.
@@ -300,11 +304,20 @@ fn forces_impl<
             .zip(drho.par_iter_mut())
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(i, (a, d))| (*a, *d) = body(i));
+            .for_each_init(|| note_thread(threads), |_, (i, (a, d))| (*a, *d) = body(i));
     } else {
         acc.par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(i, a)| *a = body(i).0);
+            .for_each_init(|| note_thread(threads), |_, (i, a)| *a = body(i).0);
+    }
+}
+
+/// Sets bit `t % 64` of `threads` for the rayon worker `t` running this piece of a parallel
+/// loop (called once per piece, not per particle): which workers took part in a pass.
+fn note_thread(threads: Option<&AtomicU64>) {
+    if let Some(t) = threads {
+        let bit = rayon::current_thread_index().unwrap_or(0) % 64;
+        t.fetch_or(1 << bit, Ordering::Relaxed);
     }
 }
