@@ -79,9 +79,11 @@ def plot(
     vmax: float | None = None,
 ):
     """The drawing behind SphWorld.plot(): the colour scale spans vmin..vmax, each by default
-    from :func:`color_limits` of the fluid's values."""
-    import matplotlib.pyplot as plt
+    from :func:`color_limits` of the fluid's values.
 
+    With no `ax` the figure is a new pyplot figure, on whatever backend the caller uses (inline
+    in a notebook, a window after plt.show()); nothing here selects a backend. To draw off
+    pyplot, pass an axes of your own Figure (``Figure().subplots()``)."""
     from .io import frame_arrays
 
     frame = frame_arrays(world)
@@ -91,6 +93,8 @@ def plot(
     if not vmax > vmin:
         raise ValueError(f"vmin, vmax: vmin must be below vmax, got {vmin} and {vmax}")
     if ax is None:
+        import matplotlib.pyplot as plt  # the caller's interactive figure (the user's backend)
+
         _, ax = plt.subplots(figsize=(7, 5))
     art = draw(
         ax, frame["positions"], values, frame["kind"], color, size or world.spacing, vmin, vmax

@@ -1,5 +1,7 @@
 """Animations of a frame series (``sloshy render DIR``): a GIF (Pillow) or an MP4 (ffmpeg), and
-a PNG of the last frame; fluid coloured by speed, pressure or density, walls in grey."""
+a PNG of the last frame; fluid coloured by speed, pressure or density, walls in grey. Drawn on
+a Figure with its own Agg canvas: the caller's matplotlib backend and pyplot's figures are left
+alone."""
 
 from __future__ import annotations
 
@@ -47,11 +49,10 @@ def render(
     max_frames: int = 300,
 ) -> tuple[Path, Path]:
     """Renders the frames in folder `out` to `path` (default out/animation.gif; .mp4 needs
-    ffmpeg) and out/last_frame.png. Returns both paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ffmpeg) and out/last_frame.png. Returns both paths. The matplotlib backend in use and
+    pyplot's figures are left as they are."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     out = Path(out)
     series = read_frames(out)  # lazy: each frame below is read once, then kept for the passes
@@ -76,7 +77,9 @@ def render(
     # robust colour limits: a few splashing particles must not wash out the rest
     vmin, vmax = color_limits(allv, color)
     spacing = _spacing(frames[0]["positions"])
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig = Figure(figsize=(8, 5.5))
+    canvas = FigureCanvasAgg(fig)  # this figure's own renderer: no backend, no pyplot
+    ax = fig.subplots()
     # fixed axes over the whole run; the first draw makes the artists, later frames only move
     # them (about 10x faster than redrawing each frame)
     lo = np.min([f["positions"].min(axis=0) for f in frames], axis=0)
@@ -120,7 +123,6 @@ def render(
     animated = [a for a in (walls if moving else None, art, title) if a is not None]
     for a in animated:
         a.set_animated(True)
-    canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
@@ -137,7 +139,6 @@ def render(
         tmp.replace(path)
     finally:
         tmp.unlink(missing_ok=True)
-        plt.close(fig)
     return path, png
 
 

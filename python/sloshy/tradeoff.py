@@ -371,18 +371,20 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
     fine resolution, the Pareto front as a line."""
     import matplotlib
     import matplotlib.ticker
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     path = Path(path)
     case_names = list(dict.fromkeys(r["case"] for r in rows))
     ncols = min(3, len(case_names))
     nrows = math.ceil(len(case_names) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(5 * ncols, 4 * nrows), squeeze=False)
+    # a Figure with its own Agg canvas: the caller's backend and pyplot's figures are untouched
+    fig = Figure(figsize=(5 * ncols, 4 * nrows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
     names = list(dict.fromkeys(r["setting"] for r in rows))
     markers = "osD^v<>pPX*h"
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     labelled: set[str] = set()
     for ax, case in zip(axes.flat, case_names, strict=False):
         sub = [r for r in rows if r["case"] == case and r["status"] == "ok"]
@@ -437,5 +439,4 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
     fig.suptitle("error against wall time (open: coarse, filled: fine; dashed: Pareto front)")
     fig.tight_layout(rect=(0, 0.08, 1, 0.96))
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

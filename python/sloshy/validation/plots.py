@@ -10,13 +10,14 @@ from .cases import CaseResult
 
 
 def _figure(ncols: int = 1):
-    import matplotlib
+    """A Figure with its own Agg canvas (the caller's backend and pyplot's figures are left
+    alone) and its `ncols` axes in a row."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, ncols, figsize=(5.2 * ncols, 4.0), squeeze=False)
-    return plt, fig, list(axes[0])
+    fig = Figure(figsize=(5.2 * ncols, 4.0))
+    FigureCanvasAgg(fig)
+    return fig, list(fig.subplots(1, ncols, squeeze=False)[0])
 
 
 def plot(result: CaseResult, out_dir: str | Path) -> Path:
@@ -26,7 +27,7 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
     s = result.series
     title = f"{result.label}, resolution {result.resolution}: error {result.error:.3g}"
     if result.case.startswith("hydrostatic"):
-        plt, fig, (a, b) = _figure(2)
+        fig, (a, b) = _figure(2)
         a.plot(s["p_ref"], s["y"], "k-", label="rho0 g (H - y)")
         a.plot(s["p_sim"], s["y"], "o", ms=4, label="sloshy (time average)")
         a.set_xlabel("p / (rho0 g H)")
@@ -38,7 +39,7 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
         b.set_ylabel("bottom-row pressure")
     elif result.case.startswith("dam_break"):
         square = "height_exp" in s
-        plt, fig, axes = _figure(2 if square else 1)
+        fig, axes = _figure(2 if square else 1)
         a = axes[0]
         a.plot(s["T"], s["Z"], "-", label="sloshy")
         a.plot(s["front_exp"][:, 0], s["front_exp"][:, 1], "ks", ms=4, label="Martin & Moyce 1952")
@@ -54,7 +55,7 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
             b.set_ylabel("residual height / (n^2 a)")
             b.legend()
     elif result.case in ("poiseuille", "couette"):
-        plt, fig, (a,) = _figure(1)
+        fig, (a,) = _figure(1)
         for t, u, ref in s["profiles"]:
             (line,) = a.plot(ref, s["y"], "-", lw=1)
             a.plot(u, s["y"], "o", ms=3, color=line.get_color(), label=f"t = {t:.3g}")
@@ -62,7 +63,7 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
         a.set_ylabel("y / L")
         a.legend(fontsize=8)
     elif result.case.startswith("cavity"):
-        plt, fig, (a, b) = _figure(2)
+        fig, (a, b) = _figure(2)
         a.plot(s["u_line"], s["line"], "-", label="sloshy")
         a.plot(s["u_ref"][:, 1], s["u_ref"][:, 0], "ks", ms=4, label="Ghia et al. 1982")
         a.set_xlabel("u at x = 0.5")
@@ -74,7 +75,7 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
         b.set_ylabel("v at y = 0.5")
         b.legend()
     elif result.case == "taylor_green":
-        plt, fig, (a,) = _figure(1)
+        fig, (a,) = _figure(1)
         t = np.linspace(0, s["t"].max(), 200)
         a.semilogy(t, np.exp(-16 * np.pi**2 * t / 100.0), "k-", label="exp(-16 pi^2 t / Re)")
         a.semilogy(s["t"], s["ke"], "o", ms=4, label="sloshy")
@@ -87,5 +88,4 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
     fig.tight_layout()
     path = out / f"{result.case}.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

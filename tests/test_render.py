@@ -1,0 +1,62 @@
+"""Rendering and plots: no drawing that touches the caller's matplotlib backend or pyplot's
+figures."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+from sloshy import io, scenes
+
+
+def _frames(out, n: int = 4):
+    """`n` frames of a small dam break in folder `out` (npz)."""
+    w = scenes.dam_break(res_x=12, res_y=8, fluid_width=4, fluid_height=4)
+    with io.writer(out, "npz") as wr:
+        for _ in range(n):
+            wr.write(w)
+            w.step(20)
+    return w
+
+
+def test_drawing_leaves_the_backend_and_pyplot_alone(tmp_path):
+    """render, plot(ax=...), the tradeoff and validation plots draw on their own Agg canvas:
+    in a process on the svg backend with one pyplot figure open, the backend stays svg and
+    pyplot still holds just that figure. plot() without ax is the one that makes a pyplot
+    figure, on the caller's backend (as a notebook wants)."""
+    _frames(tmp_path / "run", 3)
+    script = textwrap.dedent(
+        f"""
+        import matplotlib
+        matplotlib.use("svg")
+        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
+        import numpy as np
+        from sloshy import plotting, scenes, tradeoff
+        from sloshy.render import render
+        from sloshy.validation import plots
+        from sloshy.validation.cases import CaseResult
+
+        plt.figure()
+        render({str(tmp_path / "run")!r})
+        w = scenes.dam_break(res_x=12, res_y=8, fluid_width=4, fluid_height=4)
+        plotting.plot(w, ax=Figure().subplots())
+        row = dict(case="c", label="c", setting="s", level="fine", resolution=10,
+                   status="ok", wall_s=1.0, error=0.1, message="")
+        tradeoff.pareto([row], {str(tmp_path / "pareto.png")!r})
+        t = np.linspace(0.0, 0.1, 5)
+        result = CaseResult("taylor_green", "TG", 10, 0.1, 0.2, "m", 1, 0, 1, 1.0,
+                            series={{"t": t, "ke": np.exp(-t)}})
+        plots.plot(result, {str(tmp_path)!r})
+        print(matplotlib.get_backend(), plt.get_fignums())
+        w.plot()
+        print(matplotlib.get_backend(), plt.get_fignums())
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert out == ["svg [1]", "svg [1, 2]"]
+    for name in ("run/animation.gif", "run/last_frame.png", "pareto.png", "taylor_green.png"):
+        assert (tmp_path / name).stat().st_size > 0
