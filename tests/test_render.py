@@ -1,5 +1,5 @@
-"""Rendering and plots: no drawing that touches the caller's matplotlib backend or pyplot's
-figures."""
+"""Rendering and plots: the frames' own spacing, and no drawing that touches the caller's
+matplotlib backend or pyplot's figures."""
 
 from __future__ import annotations
 
@@ -7,7 +7,10 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from sloshy import io, scenes
+from sloshy.render import _spacing
 
 
 def _frames(out, n: int = 4):
@@ -18,6 +21,14 @@ def _frames(out, n: int = 4):
             wr.write(w)
             w.step(20)
     return w
+
+
+def test_spacing_is_the_frames_own_else_estimated_for_old_frames(tmp_path):
+    w = _frames(tmp_path, 1)
+    frame = io.read_frames(tmp_path)[0]
+    assert frame["spacing"] == w.spacing == _spacing(frame)
+    old = {k: v for k, v in frame.items() if k != "spacing"}  # written before spacing was stored
+    assert _spacing(old) == pytest.approx(w.spacing)
 
 
 def test_drawing_leaves_the_backend_and_pyplot_alone(tmp_path):

@@ -14,9 +14,12 @@ from .io import read_frames
 from .plotting import color_limits, draw, field_values
 
 
-def _spacing(positions: np.ndarray) -> float:
-    """Typical particle spacing: the median nearest-neighbour distance of up to 200 particles
-    to all others."""
+def _spacing(frame: dict) -> float:
+    """The particle spacing: the frame's own field data, else (frames written before it was
+    stored) the median nearest-neighbour distance of up to 200 particles to all others."""
+    if "spacing" in frame:
+        return float(frame["spacing"])
+    positions = frame["positions"]
     sample = positions[:: max(1, len(positions) // 200)]
     best = np.full(len(sample), np.inf)
     for lo in range(0, len(positions), 20_000):
@@ -76,7 +79,7 @@ def render(
     allv = np.concatenate(values) if values else np.zeros(1)
     # robust colour limits: a few splashing particles must not wash out the rest
     vmin, vmax = color_limits(allv, color)
-    spacing = _spacing(frames[0]["positions"])
+    spacing = _spacing(frames[0])
     fig = Figure(figsize=(8, 5.5))
     canvas = FigureCanvasAgg(fig)  # this figure's own renderer: no backend, no pyplot
     ax = fig.subplots()
