@@ -216,7 +216,7 @@ def test_run_a_scene_file_in_npz_and_render_by_pressure(tmp_path):
 
     with Image.open(out / "animation.gif") as gif:
         assert gif.n_frames == 5
-    # MP4 through ffmpeg (imageio-ffmpeg's when none is on the PATH): one video frame per frame
+    # MP4 through imageio-ffmpeg's writer: one video frame per frame
     assert main(["render", str(out), "--color", "density", "--output", str(out / "a.mp4")]) == 0
     import imageio_ffmpeg
 

@@ -1,5 +1,5 @@
-"""Rendering and plots: the frames' own spacing, and no drawing that touches the caller's
-matplotlib backend or pyplot's figures."""
+"""Rendering and plots: MP4 through imageio-ffmpeg's writer, GIF through Pillow, and no drawing
+that touches the caller's matplotlib backend or pyplot's figures."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import textwrap
 import pytest
 
 from sloshy import io, scenes
-from sloshy.render import _spacing
+from sloshy.render import _spacing, render
 
 
 def _frames(out, n: int = 4):
@@ -21,6 +21,31 @@ def _frames(out, n: int = 4):
             wr.write(w)
             w.step(20)
     return w
+
+
+def test_mp4_holds_one_video_frame_per_frame(tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    _frames(tmp_path, 4)
+    path, png = render(tmp_path, path=tmp_path / "a.mp4", fps=10)
+    assert path == tmp_path / "a.mp4" and png.read_bytes()[:4] == b"\x89PNG"
+    assert path.read_bytes()[4:8] == b"ftyp"  # an ISO media file (MP4)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    # the 640 x 440 canvas (8 x 5.5 in at 80 dpi) padded to whole 16-pixel macroblocks
+    assert meta["codec"] == "h264" and meta["fps"] == 10.0 and meta["size"] == (640, 448)
+    frames = list(reader)
+    assert len(frames) == 4 and all(len(f) == 640 * 448 * 3 for f in frames)
+    assert not list(tmp_path.glob(".a.mp4*"))  # no temporary file left
+
+
+def test_mp4_without_imageio_ffmpeg_names_the_argument_and_the_extra(tmp_path, monkeypatch):
+    _frames(tmp_path, 2)
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # `import imageio_ffmpeg` fails
+    with pytest.raises(RuntimeError, match=r"^path: .*imageio-ffmpeg .*pip install 'sloshy\[io\]'"):
+        render(tmp_path, path=tmp_path / "a.mp4")
+    assert not list(tmp_path.glob("*.mp4")) and not (tmp_path / "last_frame.png").exists()
+    render(tmp_path)  # a GIF needs no ffmpeg
+    assert (tmp_path / "animation.gif").read_bytes()[:6] == b"GIF89a"
 
 
 def test_spacing_is_the_frames_own_else_estimated_for_old_frames(tmp_path):

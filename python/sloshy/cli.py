@@ -577,7 +577,7 @@ def main(argv: list[str] | None = None) -> int:
     d = sub.add_parser("render", help="render the frames of a run to a GIF/MP4 and a PNG")
     d.add_argument("dir")
     d.add_argument("--color", default="speed", choices=["speed", "pressure", "density"])
-    d.add_argument("--output", help="animation path, .gif (default) or .mp4 (needs ffmpeg)")
+    d.add_argument("--output", help="animation path, .gif (default) or .mp4 (needs sloshy[io])")
     d.add_argument("--fps", type=POSITIVE_INT, default=20)
     d.set_defaults(func=cmd_render)
 

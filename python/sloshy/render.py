@@ -1,11 +1,10 @@
-"""Animations of a frame series (``sloshy render DIR``): a GIF (Pillow) or an MP4 (ffmpeg), and
-a PNG of the last frame; fluid coloured by speed, pressure or density, walls in grey. Drawn on
-a Figure with its own Agg canvas: the caller's matplotlib backend and pyplot's figures are left
-alone."""
+"""Animations of a frame series (``sloshy render DIR``): a GIF (Pillow) or an MP4 (imageio-ffmpeg,
+with its own ffmpeg), and a PNG of the last frame; fluid coloured by speed, pressure or density,
+walls in grey. Drawn on a Figure with its own Agg canvas: the caller's matplotlib backend and
+pyplot's figures are left alone."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -31,17 +30,21 @@ def _spacing(frame: dict) -> float:
     return float(np.median(finite)) if len(finite) else 1.0
 
 
-def _ffmpeg() -> str | None:
-    """An ffmpeg executable: the one on the PATH, else imageio-ffmpeg's, else None."""
-    exe = shutil.which("ffmpeg")
-    if exe is None:
-        try:
-            import imageio_ffmpeg
-
-            exe = imageio_ffmpeg.get_ffmpeg_exe()
-        except (ImportError, RuntimeError):
-            return None
-    return exe
+def _imageio_ffmpeg():
+    """The imageio_ffmpeg module, once it has found an ffmpeg executable (its own binary, or
+    one named by IMAGEIO_FFMPEG_EXE, conda's or the system's); RuntimeError naming `path` if
+    it is not installed or has none."""
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise RuntimeError(
+            "path: an .mp4 needs imageio-ffmpeg (pip install 'sloshy[io]'); or give a .gif path"
+        ) from None
+    try:
+        imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError as e:
+        raise RuntimeError(f"path: an .mp4 needs an ffmpeg executable: {e}") from None
+    return imageio_ffmpeg
 
 
 def render(
@@ -52,8 +55,8 @@ def render(
     max_frames: int = 300,
 ) -> tuple[Path, Path]:
     """Renders the frames in folder `out` to `path` (default out/animation.gif; .mp4 needs
-    ffmpeg) and out/last_frame.png. Returns both paths. The matplotlib backend in use and
-    pyplot's figures are left as they are."""
+    imageio-ffmpeg, ``pip install 'sloshy[io]'``) and out/last_frame.png. Returns both paths.
+    The matplotlib backend in use and pyplot's figures are left as they are."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -69,12 +72,7 @@ def render(
     path = Path(path) if path is not None else out / "animation.gif"
     if path.suffix not in (".gif", ".mp4"):
         raise ValueError(f"path: must end in .gif or .mp4, got {path.name!r}")
-    ffmpeg = _ffmpeg() if path.suffix == ".mp4" else None
-    if path.suffix == ".mp4" and ffmpeg is None:
-        raise RuntimeError(
-            "render: MP4 needs ffmpeg on the PATH (or pip install imageio-ffmpeg); "
-            "use a .gif path instead"
-        )
+    ffmpeg = _imageio_ffmpeg() if path.suffix == ".mp4" else None  # fail before drawing
     values = [field_values(f, color)[f["kind"] == 0] for f in frames]
     allv = np.concatenate(values) if values else np.zeros(1)
     # robust colour limits: a few splashing particles must not wash out the rest
@@ -129,7 +127,8 @@ def render(
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     tmp = path.with_name(f".{path.name}.tmp{path.suffix}")
-    sink = _GifSink(tmp, fps) if path.suffix == ".gif" else _Mp4Sink(tmp, fps, canvas, ffmpeg)
+    size = canvas.get_width_height(physical=True)
+    sink = _GifSink(tmp, fps) if ffmpeg is None else _Mp4Sink(tmp, fps, size, ffmpeg)
     try:
         for k in range(len(frames)):
             canvas.restore_region(background)
@@ -141,6 +140,7 @@ def render(
         sink.close()
         tmp.replace(path)
     finally:
+        sink.discard()  # an interrupted MP4 also stops its ffmpeg
         tmp.unlink(missing_ok=True)
     return path, png
 
@@ -168,28 +168,44 @@ class _GifSink:
             loop=0,
         )
 
+    def discard(self) -> None:
+        self.images.clear()
+
 
 class _Mp4Sink:
-    """Frames (RGB arrays) piped to ffmpeg (H.264, yuv420p: plays everywhere)."""
+    """Frames (RGB arrays) into an MP4 with imageio-ffmpeg's writer (H.264, yuv420p: plays
+    everywhere), padded with white to whole 16-pixel macroblocks so that ffmpeg need not
+    rescale them."""
 
-    def __init__(self, path: Path, fps: int, canvas, ffmpeg: str):
-        import subprocess
+    BLOCK = 16
 
-        w, h = canvas.get_width_height(physical=True)
-        self.proc = subprocess.Popen(
-            [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-             "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-vf",
-             "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-vcodec", "libx264",
-             "-f", "mp4", str(path)],
-            stdin=subprocess.PIPE,
-        )  # fmt: skip
+    def __init__(self, path: Path, fps: int, size: tuple[int, int], imageio_ffmpeg):
+        w, h = size
+        dw, dh = -w % self.BLOCK, -h % self.BLOCK  # white columns right, rows below
+        self.pad = ((0, dh), (0, dw), (0, 0))
+        self.path = path
+        self.writer = imageio_ffmpeg.write_frames(
+            str(path),
+            (w + dw, h + dh),
+            fps=fps,  # codec: imageio-ffmpeg's first H.264 encoder (libx264 in its own ffmpeg)
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            macro_block_size=self.BLOCK,
+            ffmpeg_log_level="error",
+        )
+        self.writer.send(None)  # start ffmpeg
 
     def add(self, rgb: np.ndarray) -> None:
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(np.ascontiguousarray(rgb).tobytes())
+        frame = np.pad(rgb, self.pad, constant_values=255)
+        try:
+            self.writer.send(np.ascontiguousarray(frame))
+        except OSError as e:  # ffmpeg quit: the generator has stopped it
+            raise RuntimeError(f"render: ffmpeg failed to write the MP4: {e}") from None
 
     def close(self) -> None:
-        assert self.proc.stdin is not None
-        self.proc.stdin.close()
-        if self.proc.wait() != 0:
+        self.writer.close()  # waits for ffmpeg to finish the file
+        if not self.path.is_file() or self.path.stat().st_size == 0:
             raise RuntimeError("render: ffmpeg failed to write the MP4")
+
+    def discard(self) -> None:
+        self.writer.close()  # ffmpeg stops (a no-op after close)
