@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 import signal
 import subprocess
 import sys
@@ -12,8 +13,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sloshy
+from conftest import examples
 from sloshy import io, scenes
 from sloshy.cli import main
 
@@ -109,6 +113,188 @@ def test_scene_errors_name_the_key_and_line(tmp_path, change, message):
     p.write_text(SCENE.replace(*change, 1))
     with pytest.raises(scenes.SceneError, match=message):
         scenes.load(p)
+
+
+# Scene files that write the same kind of mistake in each form TOML allows; the line of the
+# key at fault holds `# <-` (the test finds it in the text, not through the locator).
+_FORMS = [
+    (  # dotted keys at the top level
+        """
+world.h = 0.5
+world.domain = [0, 0, 20, 12]
+world.viscosity = -1  # <-
+""",
+        r"world\.viscosity: must be non-negative",
+    ),
+    (  # quoted parts of a dotted key
+        """
+"world".h = 0.5
+'world'."viscosity" = -1  # <-
+""",
+        r"world\.viscosity: must be non-negative",
+    ),
+    (  # an inline table
+        """
+world = {h = 0.5, dt = "x"}  # <-
+""",
+        r"world\.dt: must be a real number",
+    ),
+    (  # a key of an inline table that is unknown
+        """
+world = {h = 0.5, domain = [0, 0,
+         20, 12], viscosty = 1}  # <-
+""",
+        r"world\.viscosty: unknown key",
+    ),
+    (  # [[fluid]] entries as an array of inline tables, the second one wrong
+        """
+fluid = [
+    {lower = [1, 1], size = [6, 6]},
+    {lower = [8, 1], size = [6.3, 6]},  # <-
+]
+
+[world]
+h = 0.5
+""",
+        r"fluid\[1\]\.size: .*multiple of the spacing",
+    ),
+    (  # an unknown key in such an entry
+        """
+fluid = [{lower = [1, 1], size = [6, 6]},
+         {lower = [8, 1], size = [6, 6], colour = 3}]  # <-
+""",
+        r"fluid\[1\]\.colour: unknown key",
+    ),
+    (  # [fluid] as a single table, not an array of tables
+        """
+[world]
+h = 0.5
+
+[fluid]
+lower = [1, 1]
+size = [6.3, 6]  # <-
+""",
+        r"fluid\[0\]\.size: .*multiple of the spacing",
+    ),
+    (  # the second [[box]], its key dotted and quoted
+        """
+[[box]]
+lower = [0, 0]
+size = [20, 12]
+
+[[box]]
+"lower" = [0, 0]
+size = [20, 12]
+layers = 0  # <-
+""",
+        r"box\[1\]\.layers: must be an integer >= 1",
+    ),
+    (  # [run] as an inline table after quotes in a comment and a multi-line string
+        """
+world.h = 0.5  # a "quoted" comment ]
+probe = [{name = '''across = [1,
+# not a comment ]''', points = [[1, 1]]}]
+run = {until = 1, every = 0}  # <-
+""",
+        r"run\.every: must be a whole number >= 1",
+    ),
+    (  # a probe's line as an inline table
+        """
+[[probe]]
+points = [[1, 1]]
+
+[[probe]]
+name = "across"
+line = {start = [1, 1], end = [5, 1], n = 1}  # <-
+""",
+        r"probe\[1\]\.line\.n: must be an integer >= 2",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    _FORMS,
+    ids=["dotted", "quoted", "inline", "inline-multiline", "inline-array", "inline-array-key",
+         "single-table", "second-array-table", "inline-after-strings", "probe-line"],
+)  # fmt: skip
+def test_scene_errors_name_the_line_in_every_form_of_toml(tmp_path, text, message):
+    lines = text.splitlines()
+    line = next(n for n, ln in enumerate(lines, 1) if ln.endswith("# <-"))
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(scenes.SceneError, match=rf"^{re.escape(str(p))}:{line}: {message}"):
+        scenes.load(p)
+
+
+def _toml_paths(value, path=()):
+    """Every key path of a parsed TOML value: keys of tables, indices of arrays."""
+    items = value.items() if isinstance(value, dict) else enumerate(value)
+    for k, v in items:
+        yield (*path, k)
+        if isinstance(v, dict | list):
+            yield from _toml_paths(v, (*path, k))
+
+
+# TOML that a line-by-line reading gets wrong: strings holding quotes, brackets, `#` and `=`
+# over several lines, a date with a space, a sub-table of an array entry, CRLF line ends.
+_TRICKY = "\r\n".join(
+    [
+        r'a.b = """x = [1',
+        r'# \""" ]"""" # c',
+        "t = 1979-05-27 07:32:00Z",
+        "[[f]]",
+        "[[f]]",
+        "[f.sub]",
+        "k = '''",
+        "'''",
+        "m = [",
+        "  {x = 1},  # ]",
+        "  {'y.z' = [2,",
+        "3]},",
+        "]",
+        "",
+    ]
+)
+_TRICKY_LINES = {
+    ("a", "b"): 1,
+    ("t",): 3,
+    ("f",): 4,
+    ("f", 1): 5,
+    ("f", 1, "sub"): 6,
+    ("f", 1, "sub", "k"): 7,
+    ("f", 1, "sub", "m", 1): 11,
+    ("f", 1, "sub", "m", 1, "y.z", 1): 12,
+}
+
+
+@pytest.mark.parametrize("name", [*scenes.scene_files(), "forms", "tricky"])
+def test_the_toml_locator_finds_every_key_tomllib_reads(name):
+    """Oracle: the paths the locator's scanner finds are exactly tomllib's, in the bundled
+    scene files, in every form above and in tricky TOML (whose lines are checked too)."""
+    import tomllib
+
+    from sloshy.scenes import _key_lines
+
+    texts = {"forms": [t for t, _ in _FORMS], "tricky": [_TRICKY]}.get(name)
+    for text in texts or [scenes.scene_files()[name].read_text()]:
+        assert set(_key_lines(text)) == set(_toml_paths(tomllib.loads(text)))
+    if name == "tricky":
+        lines = _key_lines(_TRICKY)
+        assert {p: lines[p] for p in _TRICKY_LINES} == _TRICKY_LINES
+
+
+@settings(max_examples=examples(200))
+@given(
+    st.lists(st.sampled_from([*"[]{}=,.\"'#\\ \na1", "a = ", "[[a]]", '"""', "'''"]), max_size=20)
+)
+def test_the_toml_locator_ends_on_any_text(pieces):
+    text = "".join(pieces)
+    """Text that is not TOML (scenes.build takes any source) ends the scan, with lines that
+    are in the text, never an exception or an endless loop."""
+    from sloshy.scenes import _key_lines
+
+    assert all(1 <= n <= text.count("\n") + 1 for n in _key_lines(text).values())
 
 
 def test_run_writes_frames_checkpoint_and_animation(tmp_path, capsys):

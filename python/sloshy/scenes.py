@@ -6,6 +6,7 @@ Every builder takes the world's keyword parameters (``h``, ``dt``, ``precision``
 
 from __future__ import annotations
 
+import bisect
 import math
 import numbers
 import re
@@ -178,40 +179,193 @@ _REQUIRED = {
 
 
 class _Locator:
-    """Finds the line of a key in TOML text (for error messages)."""
+    """Finds the line of a key in TOML text (for error messages): `where(section, index, key)`
+    is "file:line: " for the line that writes section[index].key, however it is written (under
+    a [section] or [[section]] header, as a dotted or quoted key, in an inline table or an
+    array of them); the line of the nearest enclosing table or entry if the key is not there,
+    "file: " if the section is not."""
 
     def __init__(self, text: str | None, name: str):
-        self.lines = text.splitlines() if text is not None else None
+        self.lines = _key_lines(text) if text is not None else None
         self.name = name
 
     def where(self, section: str, index: int | None, key: str | None) -> str:
         if self.lines is None:
             return ""
-        name = re.escape(section)
-        if index is not None:
-            header = re.compile(r"^\s*\[\[\s*" + name + r"\s*\]\]")
-        else:
-            # A table `[name]`, or the first `[[name]]` of an array of tables when the
-            # section itself is being reported (unknown or misplaced section).
-            header = re.compile(r"^\s*\[\[?\s*" + name + r"\s*\]\]?")
-        seen, start = -1, None
-        for n, line in enumerate(self.lines):
-            if header.match(line):
-                seen += 1
-                if index is None or seen == index:
-                    start = n
+        if index is not None and (section, index) not in self.lines:
+            index = None  # [section] is a single table, read as its only entry
+        path = [section, *([] if index is None else [index]), *([] if key is None else [key])]
+        while path and tuple(path) not in self.lines:
+            path.pop()
+        return f"{self.name}:{self.lines[tuple(path)]}: " if path else f"{self.name}: "
+
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+
+
+def _key_lines(text: str) -> dict[tuple[str | int, ...], int]:
+    """Every key path of TOML document `text` (keys, and indices of array entries, as tomllib
+    nests them) and the line (1-based) where it is first written: a table's header, a key's
+    first (dotted) part, an array entry's first character. Only positions are read; the values
+    are tomllib's. Text it cannot follow (not TOML) yields the paths found before that point."""
+    scan = _TomlScan(text)
+    try:
+        scan.document()
+    except (IndexError, ValueError):  # the end of the text, or what TOML does not allow
+        pass  # tomllib reports the error itself; the lines found so far are right
+    return scan.found
+
+
+class _TomlScan:
+    """The position scanner behind :func:`_key_lines` (TOML 1.0, as tomllib reads it)."""
+
+    def __init__(self, text: str):
+        self.s, self.i = text, 0
+        self.starts = [0] + [m.end() for m in re.finditer("\n", text)]
+        self.found: dict[tuple[str | int, ...], int] = {}
+
+    def record(self, path: tuple[str | int, ...], at: int) -> None:
+        self.found.setdefault(path, bisect.bisect_right(self.starts, at))
+
+    def skip(self, newlines: bool = False) -> None:
+        """Past blanks (and newlines and comments, where `newlines`)."""
+        while self.i < len(self.s):
+            c = self.s[self.i]
+            if c in " \t" or (newlines and c in "\r\n"):
+                self.i += 1
+            elif newlines and c == "#":
+                while self.i < len(self.s) and self.s[self.i] != "\n":
+                    self.i += 1
+            else:
+                return
+
+    def expect(self, token: str) -> None:
+        if not self.s.startswith(token, self.i):
+            raise ValueError(f"expected {token!r} at offset {self.i}")
+        self.i += len(token)
+
+    def document(self) -> None:
+        table: tuple[str | int, ...] = ()
+        arrays: dict[tuple[str | int, ...], int] = {}  # [[array]] path -> entries so far
+        while True:
+            self.skip(newlines=True)
+            if self.i >= len(self.s):
+                return
+            at = self.i
+            if self.s.startswith("[[", at):
+                self.i += 2
+                *parent, last = self.key()
+                self.expect("]]")
+                path = (*self.resolve(parent, arrays, at), last)
+                self.record(path, at)
+                arrays[path] = arrays.get(path, 0) + 1
+                table = (*path, arrays[path] - 1)
+                self.record(table, at)
+            elif self.s[at] == "[":
+                self.i += 1
+                table = self.resolve(self.key(), arrays, at)
+                self.expect("]")
+            else:
+                self.pair(table)
+
+    def resolve(self, keys, arrays, at: int) -> tuple[str | int, ...]:
+        """The path of header keys `keys`: through the last entry of each [[array]] on the
+        way (`[fluid.extra]` after `[[fluid]]` is in fluid's last entry)."""
+        path: tuple[str | int, ...] = ()
+        for k in keys:
+            path = (*path, k)
+            if path in arrays:
+                path = (*path, arrays[path] - 1)
+            self.record(path, at)
+        return path
+
+    def pair(self, table: tuple[str | int, ...]) -> None:
+        """A `dotted.key = value` in `table`."""
+        at = self.i
+        keys = self.key()
+        for n in range(1, len(keys) + 1):
+            self.record((*table, *keys[:n]), at)
+        self.expect("=")
+        self.skip()
+        self.value((*table, *keys))
+
+    def key(self) -> list[str]:
+        """The parts of a (dotted) key: bare, "basic" (decoded by tomllib) or 'literal'."""
+        parts = []
+        while True:
+            self.skip()
+            at = self.i
+            if self.s[at] == '"':
+                self.i = self.string_end(at)
+                parts.append(tomllib.loads(f"k = {self.s[at : self.i]}")["k"])
+            elif self.s[at] == "'":
+                self.i = self.s.index("'", at + 1) + 1
+                parts.append(self.s[at + 1 : self.i - 1])
+            else:
+                m = _BARE_KEY.match(self.s, at)
+                if m is None:
+                    raise ValueError(f"no key at offset {at}")
+                parts.append(m.group())
+                self.i = m.end()
+            self.skip()
+            if not self.s.startswith(".", self.i):
+                return parts
+            self.i += 1
+
+    def string_end(self, at: int) -> int:
+        """The offset just past the string that starts at `at`."""
+        s = self.s
+        quote = s[at]
+        if s.startswith(quote * 3, at):  # multi-line: up to two more quotes belong to it
+            j = at + 3
+            while not s.startswith(quote * 3, j):
+                if j >= len(s):
+                    raise ValueError(f"unterminated string at offset {at}")
+                j += 2 if quote == '"' and s[j] == "\\" else 1
+            j += 3
+            for _ in range(2):
+                if j < len(s) and s[j] == quote:
+                    j += 1
+            return j
+        j = at + 1
+        while s[j] != quote:
+            j += 2 if quote == '"' and s[j] == "\\" else 1
+        return j + 1
+
+    def value(self, path: tuple[str | int, ...]) -> None:
+        s, at = self.s, self.i
+        if s[at] in "\"'":
+            self.i = self.string_end(at)
+        elif s[at] == "[":  # an array: entry n at path + (n,)
+            self.i += 1
+            n = 0
+            while True:
+                self.skip(newlines=True)
+                if s[self.i] == "]":
                     break
-        if start is None:
-            return f"{self.name}: "
-        if key is not None:
-            # a bare key or a quoted one ("world.h" = ... in a sweep file)
-            key_re = re.compile(r"^\s*([\"']?)" + re.escape(key) + r"\1\s*=")
-            for n in range(start + 1, len(self.lines)):
-                if re.match(r"^\s*\[", self.lines[n]):
+                self.record((*path, n), self.i)
+                self.value((*path, n))
+                n += 1
+                self.skip(newlines=True)
+                if s[self.i] == ",":
+                    self.i += 1
+            self.i += 1
+        elif s[at] == "{":  # an inline table
+            self.i += 1
+            while True:
+                self.skip(newlines=True)
+                if s[self.i] == "}":
                     break
-                if key_re.match(self.lines[n]):
-                    return f"{self.name}:{n + 1}: "
-        return f"{self.name}:{start + 1}: "
+                self.pair(path)
+                self.skip(newlines=True)
+                if s[self.i] == ",":
+                    self.i += 1
+            self.i += 1
+        else:  # a number, boolean or date (which may hold a space): up to what ends a value
+            while self.i < len(s) and s[self.i] not in ",]}#\r\n":
+                self.i += 1
+            if self.i == at:
+                raise ValueError(f"no value at offset {at}")
 
 
 def _pair(value: Any, what: str) -> tuple[float, float]:
