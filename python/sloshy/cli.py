@@ -4,7 +4,7 @@ sloshy run dam-break                      # the default scene: 10 s, frames, the
 sloshy run my_scene.toml --until 2 --every 50 --out runs/mine --format npz
 sloshy run --resume runs/dam-break/checkpoint.npz --until 20
 sloshy render runs/dam-break --color pressure
-sloshy sweep sweep.toml
+sloshy sweep sweep.toml                   # --resume: run only what the table lacks
 sloshy scenes                             # the built-in scenes; `sloshy scenes obstacle`
 sloshy info                               # prints one to start a scene file from
 sloshy summary --time 1                   # the default scene without output, and a summary
@@ -395,11 +395,15 @@ def cmd_render(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import run_sweep
+    from .sweep import SweepInterrupted, run_sweep
 
     try:
         rows, table = run_sweep(
-            args.file, out=args.out, scheduler=args.scheduler, workers=args.workers
+            args.file,
+            out=args.out,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            resume=args.resume,
         )
     except scenes.SceneError as e:
         print(f"sloshy sweep: {e}", file=sys.stderr)
@@ -407,21 +411,29 @@ def cmd_sweep(args) -> int:
     except ImportError as e:
         print(f"sloshy sweep: {e.name} is missing: pip install 'sloshy[sweep]'", file=sys.stderr)
         return 2
+    except SweepInterrupted as e:
+        print(
+            f"\nsloshy sweep: interrupted; {e.done} of {e.total} runs are recorded in "
+            f"{e.journal}; `sloshy sweep {args.file} --resume` runs the rest",
+            file=sys.stderr,
+        )
+        return 130
     failed = [r for r in rows if r["status"] != "ok"]
-    params = [k for k in rows[0] if "." in k] if rows else []
-    for k in {k for r in rows for k in r if "." in k} - set(params):
-        params.append(k)
-    cols = ["run", *sorted(params), "status", "steps", "n_fluid", "kinetic_energy", "wall_s"]
+    params = sorted({k for r in rows for k in r if "." in k})
+    cols = ["run", *params, "status", "steps", "n_fluid", "kinetic_energy", "wall_s"]
     print("  ".join(f"{c:>14s}" for c in cols))
     for r in rows:
         cells = []
         for c in cols:
-            v = r.get(c, "")
+            v = r.get(c)
+            v = "" if v is None else v
             cells.append(f"{v:>14.6g}" if isinstance(v, float) else f"{v!s:>14s}")
         print("  ".join(cells))
     print(f"{len(rows)} runs, {len(failed)} failed -> {table}")
     for r in failed:
-        print(f"  run {r['run']}: {r['error']}")
+        print(f"  run {r['run']}: {r['status']}: {r['error']}")
+    if any(r["status"] == "lost" for r in rows):
+        print(f"  (lost runs: `sloshy sweep {args.file} --resume` runs them again)")
     return 1 if failed else 0
 
 
@@ -586,6 +598,12 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--out", help="table path (.csv or .parquet)")
     s.add_argument("--scheduler", help="address of a Dask scheduler (default: a local cluster)")
     s.add_argument("--workers", type=POSITIVE_INT, help="local cluster size")
+    s.add_argument(
+        "--resume",
+        action="store_true",
+        help="run only the runs that the table does not record yet (matched by their "
+        "parameters), and keep the rest",
+    )
     s.set_defaults(func=cmd_sweep)
 
     c = sub.add_parser("scenes", help="list the built-in scenes, or print one's scene file")

@@ -28,16 +28,28 @@ reports particles, steps, simulated and wall time and summary numbers of its fin
 failed run gets its error in the row and does not stop the others. With `frames`, a sweep
 generates a data set: one directory of frames per run (positions, velocities, density,
 pressure, kind and time, see sloshy.io), listed in the table's `frames` column.
+
+Each row is recorded as soon as its run finishes (see Journal), with a `key` column: a hash of
+the run's scene, parameters, length and output. `run_sweep(..., resume=True)` (`sloshy sweep
+FILE --resume`) runs only the runs whose key the table lacks, so a sweep stopped by Ctrl-C,
+`kill -9` or a lost machine loses at most the runs that were in flight.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
+import datetime
+import hashlib
+import io as textio
 import itertools
+import json
 import math
+import os
 import re
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -92,22 +104,27 @@ def _set(spec: dict, key: str, value: Any) -> None:
         entries[int(index)][name] = value
 
 
-def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
-    """Builds and runs one configuration, filling `row`; raises on failure."""
-    import numpy as np
-
+def build_world(config: dict[str, Any]) -> SphWorld:
+    """The world of one run configuration (one thread unless the run sets threads)."""
     if config["builtin"] is not None:
         builder, _, _ = BUILTIN[config["builtin"]]
         kwargs = {k.split(".", 1)[1]: v for k, v in config["overrides"].items()}
         kwargs.setdefault("threads", 1)
-        world = builder(**kwargs)
-    else:
-        spec = copy.deepcopy(config["spec"])
-        for k, v in config["overrides"].items():
-            _set(spec, k, v)
-        spec.setdefault("world", {}).setdefault("threads", 1)
-        spec.pop("run", None)  # the sweep's own until, steps and frames apply
-        world, _ = build(spec, name=config["scene_name"])
+        return builder(**kwargs)
+    spec = copy.deepcopy(config["spec"])
+    for k, v in config["overrides"].items():
+        _set(spec, k, v)
+    spec.setdefault("world", {}).setdefault("threads", 1)
+    spec.pop("run", None)  # the sweep's own until, steps and frames apply
+    world, _ = build(spec, name=config["scene_name"])
+    return world
+
+
+def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
+    """Builds and runs one configuration, filling `row`; raises on failure."""
+    import numpy as np
+
+    world = build_world(config)
     # the pre-flight checks, run here (thread-safe, unlike catching warnings) into the row
     row["warnings"] = "; ".join(code for code, _ in world.check())
     world.skip_preflight()
@@ -167,14 +184,43 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
 def run_one(config: dict[str, Any]) -> dict[str, Any]:
     """Builds and runs one configuration; never raises (a failure becomes the row's error).
     The pre-flight findings go to the row's "warnings" column (their codes), not to stderr."""
-    row: dict[str, Any] = {"run": config["run"], **config["overrides"], "warnings": ""}
+    row: dict[str, Any] = {
+        "run": config["run"],
+        "key": config["key"],
+        **config["overrides"],
+        "warnings": "",
+    }
     start = time.perf_counter()
     try:
         _execute(config, row)
     except Exception as e:  # a failed run is reported, and the others go on
         row.update({"status": "error", "error": f"{type(e).__name__}: {e}"})
     row["wall_s"] = time.perf_counter() - start
+    row["finished"] = _now()
     return row
+
+
+def _now() -> str:
+    """The current time, UTC, ISO 8601 to the microsecond (a run's "finished" column)."""
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="microseconds")
+
+
+def _canonical(value: Any) -> str:
+    """A stable text of `value` (sorted keys, floats as repr) for hashing."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def _keys(identities: list[Any]) -> list[str]:
+    """A 16-hex-digit SHA-256 key of each identity; a repeated identity gets a different key
+    per repeat (the k-th repeat hashes with "#k"), so every run has its own."""
+    seen: dict[str, int] = {}
+    out = []
+    for ident in identities:
+        text = _canonical(ident)
+        k = seen.get(text, 0)
+        seen[text] = k + 1
+        out.append(hashlib.sha256(f"{text}#{k}".encode() if k else text.encode()).hexdigest()[:16])
+    return out
 
 
 def _check_sweep(sweep: Any, where: _Locator, path: Path) -> dict[str, Any]:
@@ -333,27 +379,264 @@ def configs(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                 "format": sweep.get("format", "npz"),
             }
         )
+    # each run's key: its scene (the name, or the scene file's content), parameters, length and
+    # output; what --resume matches rows by, so an edited sweep file reruns what changed
+    scene_id = builtin if builtin is not None else spec
+    idents = [
+        {
+            "scene": scene_id,
+            "overrides": c["overrides"],
+            "until": c["until"] if c["steps"] is None else None,
+            "steps": c["steps"],
+            "frames": sweep.get("frames"),
+            **(
+                {"every": c["every"], "frame_time": c["frame_time"], "format": c["format"]}
+                if sweep.get("frames")
+                else {}
+            ),
+        }
+        for c in out
+    ]
+    for c, key in zip(out, _keys(idents), strict=True):
+        c["key"] = key
     return out, sweep
 
 
-def write_table(rows: list[dict[str, Any]], path: Path) -> Path:
-    """Writes `rows` as CSV (or Parquet for a .parquet path, with pyarrow)."""
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    path.parent.mkdir(parents=True, exist_ok=True)
+#: The columns of a sweep's table after run, key and the parameters ("frames" only with
+#: frames). status is "ok", "error" (the run failed: its error) or "lost" (its worker died or
+#: the cluster failed it: --resume runs it again).
+RESULT_COLUMNS = [
+    "warnings", "status", "error", "n_fluid", "n_boundary", "steps", "sim_time",
+    "kinetic_energy", "max_density_error", "front_x", "mean_y", "finite", "frames", "wall_s",
+    "finished",
+]  # fmt: skip
+#: How the cells of these columns read back from a CSV table (the others stay text).
+_PARSE: dict[str, Any] = {
+    "run": int, "n_fluid": int, "n_boundary": int, "steps": int, "sim_time": float,
+    "kinetic_energy": float, "max_density_error": float, "front_x": float, "mean_y": float,
+    "finite": lambda s: s == "True", "wall_s": float,
+}  # fmt: skip
+
+
+def columns(cfgs: list[dict[str, Any]], frames: bool = False) -> list[str]:
+    """The columns of the table of these runs: run, key, every parameter that some run sets
+    (in order of first appearance), then RESULT_COLUMNS."""
+    params: list[str] = []
+    for c in cfgs:
+        params += [k for k in c["overrides"] if k not in params]
+    return ["run", "key", *params, *(c for c in RESULT_COLUMNS if frames or c != "frames")]
+
+
+def _cell(column: str, text: str) -> Any:
+    """The value of a CSV cell: typed for the columns in _PARSE; an empty cell is None
+    (a parameter this run does not set, a result a failed run lacks), or "" in a text
+    column."""
+    if text == "":
+        return "" if column in ("warnings", "error") else None
+    return _PARSE.get(column, str)(text)
+
+
+def _one_line(v: Any) -> Any:
+    """A cell with no line breaks (so that a table's rows are its lines)."""
+    return " ".join(v.splitlines()) if isinstance(v, str) else v
+
+
+def _complete_text(path: Path) -> str:
+    """The text of `path` up to its last line break: what a writer killed mid-line wrote
+    whole."""
+    data = path.read_bytes()
+    return data[: data.rfind(b"\n") + 1].decode()
+
+
+class Journal:
+    """A sweep's rows as they finish, each written whole, flushed and fsync'd before the next,
+    so that a sweep stopped at any point (Ctrl-C, kill -9, a lost machine) keeps every
+    finished row.
+
+    A CSV table is its own journal: rows are appended to it as runs finish, and at the end it
+    is rewritten in run order. A Parquet file cannot be appended to, so a Parquet table's rows
+    go to a JSON Lines file beside it, TABLE.partial.jsonl (JSON, unlike CSV, keeps each
+    value's type); the Parquet table is written from it at the end and the journal removed.
+    Final tables are written to a temporary file and renamed into place."""
+
+    def __init__(self, table: Path, cols: list[str]):
+        self.table = table
+        self.columns = cols
+        self.parquet = table.suffix == ".parquet"
+        self.path = table.with_name(table.name + ".partial.jsonl") if self.parquet else table
+        self._file: Any = None
+
+    def read(self) -> list[dict[str, Any]]:
+        """The rows recorded so far, oldest first (a Parquet table's, then its journal's),
+        complete lines only; ValueError naming the file if one cannot be read."""
+        rows: list[dict[str, Any]] = []
+        if self.parquet and self.table.exists():
+            import pyarrow.parquet as pq
+
+            try:
+                rows += pq.read_table(self.table).to_pylist()
+            except Exception as e:
+                raise ValueError(f"{self.table}: cannot be read: {e}") from None
+        if not self.path.exists():
+            return rows
+        text = _complete_text(self.path)
+        if self.parquet:
+            for n, line in enumerate(text.splitlines(), 1):
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError as e:
+                    raise ValueError(f"{self.path}:{n}: not a row ({e})") from None
+            return rows
+        reader = csv.DictReader(text.splitlines())
+        if reader.fieldnames is not None and not {"key", "status"} <= set(reader.fieldnames):
+            raise ValueError(
+                f"{self.path}: has no key and status columns (not a sweep table of this "
+                "sloshy version); run without --resume to replace it"
+            )
+        for r in reader:
+            if None in r or None in r.values():  # more or fewer cells than the header
+                raise ValueError(f"{self.path}:{reader.line_num}: a row of the wrong length")
+            rows.append({k: _cell(k, v) for k, v in r.items()})
+        return rows
+
+    def start(self, rows: list[dict[str, Any]]) -> None:
+        """Replaces the journal with `rows` (dropping whatever a killed writer left half
+        written) and opens it for appending."""
+        from .io import _atomic_write
+
+        def write(tmp):
+            with open(tmp, "w", newline="") as f:
+                if self.parquet:
+                    f.writelines(self._line(r) for r in rows)
+                else:
+                    w = csv.DictWriter(f, fieldnames=self.columns, extrasaction="ignore")
+                    w.writeheader()
+                    w.writerows({k: _one_line(v) for k, v in r.items()} for r in rows)
+
+        _atomic_write(self.path, write)
+        self._file = open(self.path, "a", newline="")  # closed by close()
+
+    def _line(self, row: dict[str, Any]) -> str:
+        if self.parquet:
+            return json.dumps({k: row.get(k) for k in self.columns}, default=str) + "\n"
+        buf = textio.StringIO()
+        csv.DictWriter(buf, fieldnames=self.columns, extrasaction="ignore").writerow(
+            {k: _one_line(v) for k, v in row.items()}
+        )
+        return buf.getvalue()
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Writes one row and forces it to disk."""
+        self._file.write(self._line(row))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def finish(self, rows: list[dict[str, Any]]) -> Path:
+        """Closes the journal and writes the table of `rows`."""
+        self.close()
+        write_table(rows, self.table, self.columns)
+        if self.parquet:
+            self.path.unlink(missing_ok=True)
+        return self.table
+
+
+def write_table(rows: list[dict[str, Any]], path: Path, cols: list[str] | None = None) -> Path:
+    """Writes `rows` as CSV (or Parquet for a .parquet path, with pyarrow), to a temporary
+    file renamed into place; `cols` (default: every key, in order of first appearance)."""
+    from .io import _atomic_write
+
+    keys: list[str] = list(cols) if cols is not None else []
+    if cols is None:
+        for r in rows:
+            keys += [k for k in r if k not in keys]
     if path.suffix == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         # every key in every row: runs from [[runs]] may vary parameters the grid does not
-        pq.write_table(pa.Table.from_pylist([{k: r.get(k) for k in keys} for r in rows]), path)
+        t = pa.Table.from_pylist([{k: r.get(k) for k in keys} for r in rows])
+        _atomic_write(path, lambda tmp: pq.write_table(t, tmp))
         return path
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+
+    def write(tmp):
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows({k: _one_line(v) for k, v in r.items()} for r in rows)
+
+    _atomic_write(path, write)
     return path
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a sweep: `done` of `total` runs are recorded in `journal`."""
+
+    def __init__(self, journal: Path, done: int, total: int):
+        super().__init__(f"{done} of {total} runs recorded in {journal}")
+        self.journal, self.done, self.total = journal, done, total
+
+
+@contextlib.contextmanager
+def dask_client(
+    scheduler: str | None, workers: int | None, processes: bool = True
+) -> Iterator[Any]:
+    """A Dask client: of the scheduler at `scheduler`, else of an embedded LocalCluster of
+    `workers` single-threaded workers (processes, or threads with processes=False; default:
+    one per core). Both are closed on leaving."""
+    from dask.distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=processes, dashboard_address=None
+        )
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _resumed(
+    journal: Journal, cfgs: list[dict[str, Any]], sweep_file: Path
+) -> dict[str, dict[str, Any]]:
+    """The rows of the table to resume, by key, for the runs of `cfgs` they record (the last
+    row of a key wins; "lost" rows are left out, to be run again). Each row's run number and
+    parameters are the sweep file's. SceneError if the table has rows of other runs."""
+    by_key = {c["key"]: c for c in cfgs}
+    done: dict[str, dict[str, Any]] = {}
+    foreign = 0
+    for r in journal.read():
+        c = by_key.get(str(r.get("key")))
+        if c is None:
+            foreign += 1
+            continue
+        done[c["key"]] = r | {"run": c["run"], **c["overrides"]}
+    if foreign:
+        raise SceneError(
+            f"{journal.path}: {foreign} row(s) of runs that {sweep_file} does not have (its "
+            "scene, until or steps, frames or a parameter changed?); move the table away, or "
+            "run without --resume to replace it"
+        )
+    for key, r in done.items():
+        c = by_key[key]
+        expect = str(Path(c["frames"]) / f"run_{c['run']:05d}") if c["frames"] else None
+        if r.get("status") == "ok" and r.get("frames") != expect:
+            raise SceneError(
+                f"{journal.path}: run {c['run']} wrote its frames to {r.get('frames')}, not "
+                f"{expect} (the runs were renumbered: the grid or [[runs]] changed); resume "
+                "with the sweep file that wrote the table, or run without --resume"
+            )
+    return {k: r for k, r in done.items() if r.get("status") != "lost"}
 
 
 def run_sweep(
@@ -363,41 +646,66 @@ def run_sweep(
     workers: int | None = None,
     processes: bool = True,
     progress: bool = True,
+    resume: bool = False,
 ) -> tuple[list[dict[str, Any]], Path]:
     """Runs a sweep file on Dask: an embedded local cluster (`workers` processes, or threads
     with processes=False), or the scheduler at `scheduler`. Returns the rows (in run order)
-    and the table's path."""
-    from dask.distributed import Client, LocalCluster, as_completed
+    and the table's path.
+
+    Each run's row is recorded as soon as it finishes (see Journal). With resume=True, the runs
+    that the table already records (by their key: scene, parameters, length, output) are not
+    run again, except those "lost" to a dead worker; the table ends with every run once. A
+    lost worker fails only the runs it held (status "lost"); the others go on. Ctrl-C raises
+    SweepInterrupted once the cluster is closed, with every finished row recorded."""
+    from dask.distributed import as_completed
 
     path = Path(path)
     cfgs, sweep = configs(path)
     scheduler = scheduler or sweep.get("scheduler")
     table = Path(out) if out else path.parent / sweep.get("out", "sweep.csv")
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        n = workers or int(sweep.get("workers", 0)) or None
-        cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None
-        )
-        client = Client(cluster)
-    rows: list[dict[str, Any]] = []
+    journal = Journal(table, columns(cfgs, frames=bool(sweep.get("frames"))))
     try:
-        futures = client.map(run_one, cfgs, pure=False)
-        done_ok = 0
-        bar = Progress(len(cfgs)) if progress else None
-        for k, fut in enumerate(as_completed(futures), 1):
-            row = fut.result()
-            rows.append(row)
-            done_ok += row["status"] == "ok"
-            if bar is not None:
-                bar.update(k, f"{k}/{len(cfgs)} runs, {k - done_ok} failed")
+        done = _resumed(journal, cfgs, path) if resume else {}
+    except ValueError as e:
+        raise SceneError(str(e)) from None
+    if not resume and journal.parquet:
+        table.unlink(missing_ok=True)  # replaced, as a CSV table is, from the start
+    todo = [c for c in cfgs if c["key"] not in done]
+    rows = list(done.values())
+    journal.start(sorted(rows, key=lambda r: r["run"]))
+    bar = None
+    try:
+        if todo:
+            n = workers or int(sweep.get("workers", 0)) or None
+            with dask_client(scheduler, n, processes) as client:
+                futures = client.map(run_one, todo, pure=False)
+                config_of = {f.key: c for f, c in zip(futures, todo, strict=True)}
+                # the ETA counts this call's runs only (Progress: done= is not this run's work)
+                bar = Progress(len(cfgs), done=len(rows)) if progress else None
+                failed = sum(r.get("status") != "ok" for r in rows)
+                for fut in as_completed(futures):
+                    try:
+                        row = fut.result()
+                    except Exception as e:  # the worker died, or the cluster gave up on it
+                        c = config_of[fut.key]
+                        row = {"run": c["run"], "key": c["key"], **c["overrides"]}
+                        row |= {"status": "lost", "error": f"{type(e).__name__}: {e}"}
+                        row["finished"] = _now()
+                    journal.append(row)
+                    rows.append(row)
+                    failed += row["status"] != "ok"
+                    if bar is not None:
+                        bar.update(len(rows), f"{len(rows)}/{len(cfgs)} runs, {failed} failed")
+                if bar is not None:
+                    bar.close()
+                    bar = None
+    except KeyboardInterrupt:
         if bar is not None:
             bar.close()
+        journal.close()
+        raise SweepInterrupted(journal.path, len(rows), len(cfgs)) from None
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    rows.sort(key=lambda r: r["run"])
-    return rows, write_table(rows, table)
+        journal.close()
+    # one shape for every row, recorded earlier or now: the table's columns
+    rows = sorted(({k: r.get(k) for k in journal.columns} for r in rows), key=lambda r: r["run"])
+    return rows, journal.finish(rows)
