@@ -5,6 +5,7 @@ sloshy run my_scene.toml --until 2 --every 50 --out runs/mine --format npz
 sloshy run --resume runs/dam-break/checkpoint.npz --until 20
 sloshy render runs/dam-break --color pressure
 sloshy sweep sweep.toml                   # --resume: run only what the table lacks
+sloshy dataset sweep.toml --out data/     # a LagrangeBench data set from a sweep file
 sloshy scenes                             # the built-in scenes; `sloshy scenes obstacle`
 sloshy info                               # prints one to start a scene file from
 sloshy summary --time 1                   # the default scene without output, and a summary
@@ -437,6 +438,41 @@ def cmd_sweep(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_dataset(args) -> int:
+    from .dataset import make_dataset
+    from .sweep import SweepInterrupted
+
+    try:
+        out, meta, rows = make_dataset(
+            args.file, out=args.out, scheduler=args.scheduler, workers=args.workers
+        )
+    except scenes.SceneError as e:
+        print(f"sloshy dataset: {e}", file=sys.stderr)
+        return 2
+    except ImportError as e:
+        print(f"sloshy dataset: {e.name} is missing: pip install 'sloshy[all]'", file=sys.stderr)
+        return 2
+    except SweepInterrupted as e:
+        print(f"\nsloshy dataset: interrupted; {e.journal} is as it was", file=sys.stderr)
+        return 130
+    except RuntimeError as e:
+        print(f"sloshy dataset: {e}", file=sys.stderr)
+        return 1
+    for s in ("train", "valid", "test"):
+        n = meta[f"num_trajs_{s}"]
+        if n:
+            frames = meta["sequence_length_train"] + 1
+            noun = "trajectory" if n == 1 else "trajectories"
+            print(f"{out / (s + '.h5')}: {n} {noun} of {frames} frames")
+    print(
+        f"{out / 'metadata.json'}: dt {meta['dt']:g} x write_every {meta['write_every']}, "
+        f"up to {meta['num_particles_max']} particles, connectivity radius "
+        f"{meta['default_connectivity_radius']:g}"
+    )
+    print(f"{out / 'runs.csv'}: {len(rows)} runs and their splits")
+    return 0
+
+
 def cmd_tradeoff(args) -> int:
     from . import tradeoff
 
@@ -605,6 +641,20 @@ def main(argv: list[str] | None = None) -> int:
         "parameters), and keep the rest",
     )
     s.set_defaults(func=cmd_sweep)
+
+    ds = sub.add_parser(
+        "dataset",
+        help="run a sweep file's runs on Dask into a LagrangeBench data set "
+        "(train/valid/test.h5, metadata.json)",
+        description="Run the runs of a sweep file with a [dataset] section (splits = {train = "
+        "0.8, valid = 0.1, test = 0.1}, every = K) on Dask and write DIR/train.h5, valid.h5, "
+        "test.h5, metadata.json (LagrangeBench's layout) and runs.csv.",
+    )
+    ds.add_argument("file")
+    ds.add_argument("--out", help="the data set's folder (default: [dataset] out)")
+    ds.add_argument("--scheduler", help="address of a Dask scheduler (default: a local cluster)")
+    ds.add_argument("--workers", type=POSITIVE_INT, help="local cluster size")
+    ds.set_defaults(func=cmd_dataset)
 
     c = sub.add_parser("scenes", help="list the built-in scenes, or print one's scene file")
     c.add_argument("name", nargs="?")

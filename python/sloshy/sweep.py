@@ -32,7 +32,8 @@ pressure, kind and time, see sloshy.io), listed in the table's `frames` column.
 Each row is recorded as soon as its run finishes (see Journal), with a `key` column: a hash of
 the run's scene, parameters, length and output. `run_sweep(..., resume=True)` (`sloshy sweep
 FILE --resume`) runs only the runs whose key the table lacks, so a sweep stopped by Ctrl-C,
-`kill -9` or a lost machine loses at most the runs that were in flight.
+`kill -9` or a lost machine loses at most the runs that were in flight. A [dataset] section
+is for `sloshy dataset` (sloshy.dataset).
 """
 
 from __future__ import annotations
@@ -296,13 +297,17 @@ def configs(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     path = Path(path)
     doc, text = read_toml(path)
     where = _Locator(text, str(path))
-    unknown = set(doc) - {"sweep", "grid", "runs"}
+    unknown = set(doc) - {"sweep", "grid", "runs", "dataset"}
     if unknown:
         raise SceneError(
             f"{where.where(sorted(unknown)[0], None, None)}unknown section(s) "
-            f"{', '.join(sorted(unknown))}; known: sweep, grid, runs"
+            f"{', '.join(sorted(unknown))}; known: sweep, grid, runs, dataset"
         )
     sweep = _check_sweep(doc.get("sweep", {}), where, path)
+    if "dataset" in doc:  # used by `sloshy dataset`; checked here too, with everything else
+        from .dataset import check_dataset
+
+        check_dataset(doc["dataset"], where, path)
     scene = sweep["scene"]
     builtin, spec = None, None
     scene_path = resolve(scene, path.parent)
