@@ -167,11 +167,11 @@ def test_import_sloshy_gives_its_submodules_and_errors():
     code = (
         "import sloshy; print(sloshy.io.read_frames.__module__, sloshy.checkpoint.load.__module__,"
         " sloshy.render.render.__module__, sloshy.sweep.configs.__module__,"
-        " sloshy.SceneError is sloshy.scenes.SceneError)"
+        " sloshy.dataset.make_dataset.__module__, sloshy.SceneError is sloshy.scenes.SceneError)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["sloshy.io", "sloshy.checkpoint", "sloshy.render",
-                                  "sloshy.sweep", "True"]  # fmt: skip
+                                  "sloshy.sweep", "sloshy.dataset", "True"]  # fmt: skip
     assert "SceneError" in sloshy.__all__ and issubclass(sloshy.SceneError, ValueError)
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         _ = sloshy.nope

@@ -31,7 +31,7 @@ from .scenes import SceneError
 
 #: Submodules imported on first access (`sloshy.render`, ...): they pull in matplotlib or
 #: the sweep and validation machinery, which `import sloshy` alone need not load.
-_LAZY = ("cli", "plotting", "render", "sweep", "tradeoff", "validation")
+_LAZY = ("cli", "dataset", "plotting", "render", "sweep", "tradeoff", "validation")
 
 __all__ = [
     "DivergenceError",
