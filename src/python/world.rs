@@ -88,8 +88,8 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///
 /// Parameters (units: any consistent set, SI in the docs):
 ///   h: smoothing length (length); the support radius is 2h (quintic: 3h). Default 0.5.
-///   spacing: initial particle spacing dx (length); particle mass m0 = rest_density dx^2.
-///     Default: h.
+///   spacing: initial particle spacing dx (length); it sets the particle mass m0 (by default
+///     rest_density / sum_k W(|k| dx), see particle_mass). Default: h.
 ///   rest_density: rho0 (mass / length^2). Default 1000.
 ///   gravity: body acceleration (length / time^2), 2 numbers. Default (0, -9.8).
 ///   viscosity: kinematic viscosity nu (length^2 / time); 0 turns viscosity off. Default 0.08.
