@@ -1,5 +1,6 @@
 //! The crate's structure holds: dependencies point one way, down the layer order of the
-//! architecture (README, "Architecture"), and no two files depend on each other in a cycle.
+//! architecture (docs/architecture.md, "Layers and modules"), and no two files depend on each
+//! other in a cycle.
 //!
 //! Reads every `use crate::...`, `use super::...` and inline `crate::a::b` path under src/ (code
 //! lines, not comments), resolves each to the file it names, and checks:
