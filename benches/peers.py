@@ -1,15 +1,19 @@
 #!/usr/bin/env python3
 """sloshy beside the peer libraries, on 2D dam breaks, in one run on one machine.
 
-    python3 benches/peers.py                          # install missing peers, run all, print tables
-    python3 benches/peers.py --peers "pysplishsplash taichi" --sizes "20000 80000" --repeats 3
+    python3 benches/peers.py --peers-dir HARNESS      # install missing peers, run all, print tables
+    SLOSHY_PEERS_DIR=HARNESS python3 benches/peers.py --peers "pysplishsplash taichi" --repeats 3
     python3 benches/peers.py --only-sloshy --sizes "5000 20000 80000"
 
-The peers run through ../shared/peers/run_all.sh (each peer's own 2D dam break, its own
-virtualenv; see ../shared/peers/README.md), and sloshy through this script, in a subprocess
-pinned the same way (the first N CPUs, thread count N): each run prints one JSON line in the
-format of the peer scripts, all lines go to one results file, and ../shared/peers/summarize.py
-prints the tables. Nothing is copied from elsewhere: every number comes from this run.
+The peers run through a benchmark harness that is not part of this repository: a folder,
+given by --peers-dir or the SLOSHY_PEERS_DIR environment variable, holding run_all.sh (runs
+each peer's own 2D dam break in the peer's own virtualenv; reads PEERS_OUT, VENVS and RESULTS
+from the environment) and summarize.py (prints the tables of a results file). sloshy runs
+through this script, in a subprocess pinned the same way (the first N CPUs, thread count N):
+each run prints one JSON line in the format of the peer scripts, all lines go to one results
+file, and the harness's summarize.py prints the tables. Nothing is copied from elsewhere:
+every number comes from this run. --only-sloshy runs without the harness too (it then prints
+sloshy's per-run lines and the results file, not the harness's tables).
 
 sloshy's scene is its default dam break (the seed's: a 48 x 32 tank, a 16 x 16 column, two wall
 layers, h = dx) at the resolution that puts about N particles in the column, with the seed's
@@ -33,9 +37,6 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-
-HERE = Path(__file__).resolve().parent
-PEERS = HERE.parent.parent / "shared" / "peers"
 
 
 def pin(threads: int) -> None:
@@ -112,6 +113,12 @@ def main() -> int:
     ap.add_argument("--out", default=os.environ.get("PEERS_OUT", str(scratch / "out")))
     ap.add_argument("--venvs", default=os.environ.get("VENVS", str(scratch / "venvs")))
     ap.add_argument(
+        "--peers-dir",
+        default=os.environ.get("SLOSHY_PEERS_DIR"),
+        help="the peers benchmark harness folder (run_all.sh, summarize.py); "
+        "default $SLOSHY_PEERS_DIR",
+    )
+    ap.add_argument(
         "--sloshy-run",
         nargs=4,
         metavar=("N", "PRECISION", "THREADS", "STEPS"),
@@ -124,6 +131,11 @@ def main() -> int:
         print(json.dumps(run_sloshy(int(n), precision, int(threads), int(steps))))
         return 0
 
+    peers = Path(args.peers_dir) if args.peers_dir else None
+    if peers is not None and not (peers / "run_all.sh").is_file():
+        ap.error(f"--peers-dir {peers}: no run_all.sh there")
+    if peers is None and not args.only_sloshy:
+        ap.error("the peers need their harness: give --peers-dir or SLOSHY_PEERS_DIR")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = out / f"results_{time.strftime('%Y%m%dT%H%M%S')}.jsonl"
@@ -172,10 +184,10 @@ def main() -> int:
     first = (args.repeats + 1) // 2
     for r in range(1, first + 1):
         sloshy_round(r)
-    if not args.only_sloshy:
+    if peers is not None and not args.only_sloshy:
         peer_cmd = [
             "bash",
-            str(PEERS / "run_all.sh"),
+            str(peers / "run_all.sh"),
             "--peers",
             args.peers,
             "--sizes",
@@ -188,11 +200,12 @@ def main() -> int:
     for r in range(first + 1, args.repeats + 1):
         sloshy_round(r)
 
-    summarize = [sys.executable, str(PEERS / "summarize.py"), str(results)]
-    subprocess.run(summarize + ["--pivot"], check=False)
-    print()
-    subprocess.run(summarize, check=False)
-    print_ratios(results)
+    if peers is not None:
+        summarize = [sys.executable, str(peers / "summarize.py"), str(results)]
+        subprocess.run(summarize + ["--pivot"], check=False)
+        print()
+        subprocess.run(summarize, check=False)
+        print_ratios(results)
     print(f"\nresults: {results}")
     return 0
 
