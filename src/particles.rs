@@ -112,6 +112,9 @@ pub struct WallView<'a, T: Real> {
     pub vel: &'a [T::V],
     /// False for free-slip walls: no viscous interaction.
     pub viscous: bool,
+    /// Whether the walls' density mirrors the fluid's (the Adami model's, extrapolated from
+    /// the fluid): density diffusion then runs over fluid-wall pairs too.
+    pub mirrored: bool,
     /// The boundary's own grid.
     pub grid: &'a CellGrid<T>,
     /// The boundary's bounding box grown by the support radius: a fluid particle outside it
@@ -157,6 +160,8 @@ pub struct Walls<T: Real> {
     periods: [Option<(f64, f64)>; 2],
     /// False for free-slip walls: no viscous interaction with the fluid.
     viscous: bool,
+    /// Whether the wall density mirrors the fluid's (see [`WallView::mirrored`]).
+    mirrored: bool,
     /// Slots whose state currently depends on the fluid.
     touched: Range<usize>,
     /// Slots updated by the last density or extrapolation pass.
@@ -165,8 +170,13 @@ pub struct Walls<T: Real> {
 
 impl<T: Real> Walls<T> {
     /// No wall particles, for neighbour queries of radius `support`; `viscous` false for
-    /// free-slip walls.
-    pub fn new(support: T, periods: [Option<(f64, f64)>; 2], viscous: bool) -> Self {
+    /// free-slip walls, `mirrored` for a wall density extrapolated from the fluid.
+    pub fn new(
+        support: T,
+        periods: [Option<(f64, f64)>; 2],
+        viscous: bool,
+        mirrored: bool,
+    ) -> Self {
         // walls enclose empty space, so their grid is sparse by nature; it is queried by every
         // fluid particle each step, where dense cells are much faster
         let mut grid = CellGrid::with_dense_floor(support, DENSE_WALL_CELLS);
@@ -191,6 +201,7 @@ impl<T: Real> Walls<T> {
             reach: Aabb::new(T::V::ZERO, T::V::ZERO),
             periods,
             viscous,
+            mirrored,
             touched: 0..0,
             updated: 0..0,
         }
@@ -339,6 +350,7 @@ impl<T: Real> Walls<T> {
             v: &self.v_visc,
             vel: &self.v_motion,
             viscous: self.viscous,
+            mirrored: self.mirrored,
             grid: &self.grid,
             reach: self.reach,
         })

@@ -10,7 +10,9 @@ use crate::eos::Tait;
 use crate::error::SphError;
 use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
-use crate::params::{positive, Choice, Params, ParticleMass, PreflightMode, TimeStep, WallSlip};
+use crate::params::{
+    positive, Choice, Params, ParticleMass, PreflightMode, TimeStep, WallModel, WallSlip,
+};
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES};
 use crate::preflight::{self, Checks, Finding};
 use crate::probes::{self, Field, Probe};
@@ -182,7 +184,12 @@ impl<T: Real, K: Kernel> World<T, K> {
                 grid.set_periodic(axis, *lo, *period);
             }
         }
-        let walls = Walls::new(support, periods, params.wall_slip == WallSlip::NoSlip);
+        let walls = Walls::new(
+            support,
+            periods,
+            params.wall_slip == WallSlip::NoSlip,
+            params.wall_model == WallModel::Adami,
+        );
         let mass = T::from_f64(mass);
         let lattice_density = mass.to_f64() * lattice_sum;
         Ok(Self {

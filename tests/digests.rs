@@ -9,7 +9,8 @@
 //! delta_sph runs with a body force changed once more when delta-SPH's hydrostatic correction
 //! stopped counting the driving body force as gravity; every delta_sph run changed when its
 //! density update became symplectic (the rate summed with the new velocities) and its default
-//! diffusion 0.1. They are not a statement that the results are right (the
+//! diffusion 0.1; the delta_sph runs with Adami walls changed when the density diffusion began
+//! to run over fluid-wall pairs (walls whose density mirrors the fluid's). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -283,12 +284,12 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "f32",
         0xa073b6e70e19482e,
     ),
-    ("delta_sph/cubic_spline/adami", "f64", 0xa97482f4f38968d2),
-    ("delta_sph/cubic_spline/adami", "f32", 0xad78461436b13a2f),
+    ("delta_sph/cubic_spline/adami", "f64", 0x3445de360d5ee2d8),
+    ("delta_sph/cubic_spline/adami", "f32", 0xa0bda485fde88e21),
     ("delta_sph/wendland_c2/summation", "f64", 0x15dbf2d830dc44f3),
     ("delta_sph/wendland_c2/summation", "f32", 0xc2e7088d0980cbb1),
-    ("delta_sph/wendland_c2/adami", "f64", 0x2e00510aa4ea37a7),
-    ("delta_sph/wendland_c2/adami", "f32", 0x4023ae5c41882999),
+    ("delta_sph/wendland_c2/adami", "f64", 0xa9ffc1ef944ec342),
+    ("delta_sph/wendland_c2/adami", "f32", 0xdb38b0a0bfeb5972),
     (
         "delta_sph/quintic_spline/summation",
         "f64",
@@ -299,8 +300,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "f32",
         0xd9624193d0fd49b9,
     ),
-    ("delta_sph/quintic_spline/adami", "f64", 0xf8ace242e4ab61df),
-    ("delta_sph/quintic_spline/adami", "f32", 0xaf91ec61533876d5),
+    ("delta_sph/quintic_spline/adami", "f64", 0xf6e3cf6d183ff983),
+    ("delta_sph/quintic_spline/adami", "f32", 0xe91725ac5fb3e234),
     ("dfsph/cubic_spline/summation", "f64", 0x81ddaf3bbb0e088f),
     ("dfsph/cubic_spline/summation", "f32", 0x1cb42b9c153d62dd),
     ("dfsph/cubic_spline/adami", "f64", 0xcbd051ad211340c9),
@@ -315,14 +316,14 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/quintic_spline/adami", "f32", 0x4ae31290ca2369cd),
     ("wcsph/adaptive", "f64", 0xd18fc6d89a0e3b41),
     ("wcsph/adaptive", "f32", 0xe1089fc2f44dc5b5),
-    ("delta_sph/adaptive", "f64", 0xb40a753c84116086),
-    ("delta_sph/adaptive", "f32", 0x36c4556928519a22),
+    ("delta_sph/adaptive", "f64", 0x815ecdd49c486eae),
+    ("delta_sph/adaptive", "f32", 0x557cb7278c5be62d),
     ("dfsph/adaptive", "f64", 0xd35daba6cff1285e),
     ("dfsph/adaptive", "f32", 0xe3e97c0ae5d336d3),
     ("wcsph/periodic-shifting", "f64", 0x95b86a9ca400e244),
     ("wcsph/periodic-shifting", "f32", 0x342712c81d23a934),
-    ("delta_sph/periodic-shifting", "f64", 0xa7c221d6a4c73ee0),
-    ("delta_sph/periodic-shifting", "f32", 0x31d419b403456ba7),
+    ("delta_sph/periodic-shifting", "f64", 0x2e0b0142bdb90842),
+    ("delta_sph/periodic-shifting", "f32", 0x3c4e6cc5d0d34897),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",

@@ -17,7 +17,18 @@ use rayon::prelude::*;
 ///   D_i = delta h c0 sum_j 2 psi_ij (x_ij . grad W_ij) / (r_ij^2 + 0.01 h^2) m0 / rho_j,
 ///   psi_ij = (rho_i - rho_j) - rho0 g . x_ij / c0^2,
 ///
-/// over fluid neighbours. The second part of psi removes the hydrostatic density difference,
+/// over fluid neighbours, and over wall neighbours whose density mirrors the fluid's (the Adami
+/// model's, extrapolated with the hydrostatic term: `WallView::mirrored`), as Marrone et al.
+/// apply the term to their ghost particles' mirrored density (2011, "delta-SPH model for
+/// simulating violent impact flows", Comput. Methods Appl. Mech. Engrg. 200, section 3.3).
+/// Over fluid neighbours alone, the term is cut off at a wall: it diffused away into the
+/// fluid the compression a particle builds up as it approaches a wall, which is all the
+/// continuity equation has to push it back (measured: in the dam break against the far wall
+/// of `validation::cases::dam_break_impact`, H / dx = 40, floor particles sank through the
+/// three Adami wall layers and left the domain at t sqrt(g / H) = 3.7; with the wall pairs the
+/// run completes). The walls of the summation model carry their own summation density, not a
+/// mirror of the fluid's, and stay out of the term. The second part of psi removes the
+/// hydrostatic density difference,
 /// which the plain Molteni-Colagrossi term would diffuse (Fourtakas, Dominguez, Vacondio &
 /// Rogers 2019, "Local uniform stencil (LUST) boundary condition for arbitrary 3-D boundaries
 /// in parallel smoothed particle hydrodynamics (SPH) models", Comput. Fluids 190, eq. 12).

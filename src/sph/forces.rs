@@ -279,9 +279,15 @@ fn forces_impl<
                     v: b.v[k],
                     v_real: b.vel[k],
                 };
-                pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
-                    kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
-                );
+                if CONT && b.mirrored {
+                    pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
+                        kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                    );
+                } else {
+                    pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
+                        kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                    );
+                }
             });
             s.fv = if b.viscous { fv_fluid + s.fv } else { fv_fluid };
         }
