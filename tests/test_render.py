@@ -3,9 +3,11 @@ that touches the caller's matplotlib backend or pyplot's figures."""
 
 from __future__ import annotations
 
+import gc
 import subprocess
 import sys
 import textwrap
+import warnings
 
 import pytest
 
@@ -29,11 +31,17 @@ def test_mp4_holds_one_video_frame_per_frame(tmp_path):
     path, png = render(tmp_path, path=tmp_path / "a.mp4", fps=10)
     assert path == tmp_path / "a.mp4" and png.read_bytes()[:4] == b"\x89PNG"
     assert path.read_bytes()[4:8] == b"ftyp"  # an ISO media file (MP4)
-    reader = imageio_ffmpeg.read_frames(str(path))
-    meta = next(reader)
+    # imageio-ffmpeg's reader leaves its ffmpeg pipes to the garbage collector (a
+    # ResourceWarning, which this suite turns into an error): collected here, inside the block
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        reader = imageio_ffmpeg.read_frames(str(path))
+        meta = next(reader)
+        frames = list(reader)
+        del reader
+        gc.collect()
     # the 640 x 440 canvas (8 x 5.5 in at 80 dpi) padded to whole 16-pixel macroblocks
     assert meta["codec"] == "h264" and meta["fps"] == 10.0 and meta["size"] == (640, 448)
-    frames = list(reader)
     assert len(frames) == 4 and all(len(f) == 640 * 448 * 3 for f in frames)
     assert not list(tmp_path.glob(".a.mp4*"))  # no temporary file left
 
