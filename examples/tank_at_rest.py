@@ -1,12 +1,13 @@
-"""Tank at rest: water 8 m deep in a 24 x 16 tank, with two solvers.
+"""Tank at rest: water 8 m deep in a 24 x 16 tank, started two ways.
 
-The built-in scene `hydrostatic` (`sloshy.scenes.hydrostatic_tank(24, 16, 8)`, gravity ramped
-in over 1 s), run for 10 s with WCSPH (the default) and with delta-SPH. At rest the pressure
-is hydrostatic, p = rho0 g (H - y) below the free surface H; the fluid's pressure is sampled
-on a grid of points (`SphWorld.sample`), averaged along each row and compared with it. The
-square lattice the fluid starts on is not the arrangement SPH particles settle into under
-load: they rearrange once gravity is in, which shows as a bump of kinetic energy that then
-decays.
+The built-in scene `hydrostatic` (`sloshy.scenes.hydrostatic_tank(24, 16, 8)`: delta-SPH and
+Adami walls, the scene's defaults), run for 10 s from its default hydrostatic start (each row
+compressed to the density of its depth) and from the uncompressed lattice with gravity
+ramped in over 1 s. At rest the pressure is hydrostatic, p = rho0 g (H - y) below the free
+surface H; the fluid's pressure is sampled on a grid of points (`SphWorld.sample`), averaged
+along each row and compared with it. The square lattice is not the arrangement SPH
+particles settle into under load: they rearrange, which shows as a bump of kinetic energy
+that then decays.
 
     python examples/tank_at_rest.py              # 10 s, writes tank_at_rest.png
     python examples/tank_at_rest.py --quick      # 0.5 s (what the tests run)
@@ -25,7 +26,7 @@ import sloshy
 from sloshy.io import frame_arrays
 from sloshy.plotting import draw, field_values
 
-RAMP = 1.0  # s over which gravity ramps in, as in the built-in scene
+RAMP = 1.0  # s over which gravity ramps in, for the lattice start
 
 
 def row_pressure(w: sloshy.SphWorld, ys: np.ndarray) -> np.ndarray:
@@ -43,11 +44,12 @@ def main(argv: list[str] | None = None) -> dict[str, float | str]:
     args = ap.parse_args(argv)
     t_end = 0.5 if args.quick else 10.0
 
-    solvers = {"wcsph": "WCSPH", "delta_sph": "delta-SPH"}
+    solvers = {"hydrostatic": "hydrostatic start", "lattice": "lattice start, ramp"}
     worlds = {
-        s: sloshy.scenes.hydrostatic_tank(24, 16, 8, ramp_time=RAMP, solver=s) for s in solvers
+        "hydrostatic": sloshy.scenes.hydrostatic_tank(24, 16, 8),
+        "lattice": sloshy.scenes.hydrostatic_tank(24, 16, 8, start="lattice", ramp_time=RAMP),
     }
-    w0 = worlds["wcsph"]
+    w0 = worlds["lattice"]
     floor = w0.positions[:, 1].min() - 0.5 * w0.spacing  # the floor's face, y = 1
     surface = w0.positions[:, 1].max() + 0.5 * w0.spacing  # the free surface H = 9
     history = {s: ([], []) for s in solvers}
@@ -58,10 +60,15 @@ def main(argv: list[str] | None = None) -> dict[str, float | str]:
             history[s][0].append(w.time)
             history[s][1].append(w.kinetic_energy())
 
-    g = abs(w0.gravity[1]) * min(1.0, t_end / RAMP)  # the gravity acting now
     ys = np.arange(floor + 0.25, surface - 0.25 + 1e-9, 0.25)
-    reference = w0.rest_density * g * (surface - ys)
-    scale = w0.rest_density * g * (surface - floor)  # the pressure on the floor
+
+    def reference(w: sloshy.SphWorld) -> tuple[np.ndarray, float]:
+        """rho0 g (H - y) for the gravity acting now, and its value on the floor."""
+        ramp = min(1.0, w.time / w.ramp_time) if w.ramp_time > 0 else 1.0
+        g = abs(w.gravity[1]) * ramp
+        return w.rest_density * g * (surface - ys), w.rest_density * g * (surface - floor)
+
+    _, scale = reference(w0)
 
     fig = Figure(figsize=(12, 4.2), layout="constrained")
     FigureCanvasAgg(fig)
@@ -72,18 +79,19 @@ def main(argv: list[str] | None = None) -> dict[str, float | str]:
         w0.spacing, 0.0, scale,
     )  # fmt: skip
     fig.colorbar(art, ax=ax_state, label="pressure (Pa)", shrink=0.8)
-    ax_state.set_title(f"WCSPH at t = {w0.time:.1f} s")
-    ax_p.plot(reference / 1e3, ys, "k--", label="rho0 g (H - y)")
+    ax_state.set_title(f"lattice start at t = {w0.time:.1f} s")
+    ax_p.plot(reference(w0)[0] / 1e3, ys, "k--", label="rho0 g (H - y)")
     errors = {}
     for s, w in worlds.items():
         p = row_pressure(w, ys)
-        errors[s] = float(np.sqrt(np.mean((p - reference) ** 2)) / scale)
+        want, floor_p = reference(w)
+        errors[s] = float(np.sqrt(np.mean((p - want) ** 2)) / floor_p)
         ax_p.plot(p / 1e3, ys, label=f"{solvers[s]}: RMS error {errors[s]:.2%}")
         ax_ke.semilogy(*history[s], label=solvers[s])
     ax_p.set_xlabel("pressure (kPa), mean over x")
     ax_p.set_ylabel("height y (m)")
     ax_p.legend(fontsize="small")
-    ax_ke.axvline(RAMP, color="0.6", ls=":", label="gravity fully in")
+    ax_ke.axvline(RAMP, color="0.6", ls=":", label="ramped gravity fully in")
     ax_ke.set_xlabel("time (s)")
     ax_ke.set_ylabel("kinetic energy (J/m)")
     ax_ke.legend(fontsize="small")
@@ -98,7 +106,7 @@ def main(argv: list[str] | None = None) -> dict[str, float | str]:
         result[f"{s}_surface"] = float(top)
         result[f"{s}_kinetic_energy"] = w.kinetic_energy()
         print(
-            f"{solvers[s]:9s} t = {w.time:.1f} s: pressure RMS error {errors[s]:.2%} of "
+            f"{solvers[s]:19s} t = {w.time:.1f} s: pressure RMS error {errors[s]:.2%} of "
             f"rho0 g H, surface at {top:.3f} m (started at {surface}), "
             f"kinetic energy {w.kinetic_energy():.3g} J/m"
         )

@@ -33,10 +33,10 @@ def check_dam_break(r: dict) -> None:
 
 
 def check_tank_at_rest(r: dict) -> None:
-    for solver in ("wcsph", "delta_sph"):
-        assert r[f"{solver}_pressure_error"] < 0.05  # of rho0 g H
-        assert r[f"{solver}_surface"] == pytest.approx(9.0, abs=0.05)
-        assert r[f"{solver}_kinetic_energy"] < 100.0  # J/m: at rest (176 t of water per m)
+    for start in ("hydrostatic", "lattice"):
+        assert r[f"{start}_pressure_error"] < 0.05  # of rho0 g H
+        assert r[f"{start}_surface"] == pytest.approx(9.0, abs=0.05)
+        assert r[f"{start}_kinetic_energy"] < 100.0  # J/m: at rest (176 t of water per m)
 
 
 def check_channel_flow(r: dict) -> None:

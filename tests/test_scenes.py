@@ -81,7 +81,7 @@ def test_dam_break_rejects_bad_geometry(kwargs, name):
 
 
 def test_hydrostatic_tank_fills_wall_to_wall():
-    w = scenes.hydrostatic_tank(10, 12, 4)
+    w = scenes.hydrostatic_tank(10, 12, 4, start="lattice")
     x = w.positions
     assert w.n_fluid == 16 * 8  # inner width 8 and depth 4 at spacing 0.5
     assert np.isclose(x[:, 0].min(), 1.25) and np.isclose(x[:, 0].max(), 8.75)

@@ -600,11 +600,12 @@ RESTING = [
 
 @pytest.mark.parametrize(("solver", "precision", "extra", "steps"), RESTING)
 def test_resting_tank_stays_at_rest(solver, precision, extra, steps):
-    """A 6 x 6 tank filled 3 deep, gravity ramped in over 1 s (the built-in "hydrostatic"
-    scene's start), for 100,000 steps (50 s; ~1.5 s of wall time here)."""
+    """A 6 x 6 tank filled 3 deep, from the lattice with gravity ramped in over 1 s, for
+    100,000 steps (50 s; ~1.5 s of wall time here): stability, not accuracy (the tank scene
+    refuses wcsph and dfsph for their pressures, scenes.TANK_REFUSALS; preflight is off for
+    them here)."""
     width, height, depth = TANK
-    # the default preflight="warn" for the seed's solver: this scene must raise no finding
-    preflight = "warn" if solver == "wcsph" and not extra else "off"
+    extra = {"wall_model": "summation", **extra}
     w = scenes.hydrostatic_tank(
         width,
         height,
@@ -612,7 +613,7 @@ def test_resting_tank_stays_at_rest(solver, precision, extra, steps):
         ramp_time=1.0,
         solver=solver,
         precision=precision,
-        preflight=preflight,
+        preflight="warn" if solver == "delta_sph" and extra["wall_model"] != "summation" else "off",
         **extra,
     )
     ke = _rest_in_tank(w, steps, depth)
@@ -624,7 +625,10 @@ def test_resting_tank_stays_at_rest(solver, precision, extra, steps):
 def test_builtin_hydrostatic_tank_rests_for_100k_steps(precision):
     """The built-in "hydrostatic" scene (24 x 16, filled 8 deep, 768 particles) for 100,000
     steps, with the checks of test_resting_tank_stays_at_rest."""
-    w = scenes.hydrostatic_tank(24.0, 16.0, 8.0, ramp_time=1.0, precision=precision)
+    w = scenes.hydrostatic_tank(
+        24.0, 16.0, 8.0, ramp_time=1.0, precision=precision, solver="wcsph",
+        wall_model="summation", preflight="off",
+    )  # fmt: skip
     ke = _rest_in_tank(w, 100_000, 8.0)
     _assert_settled(w, ke, 8.0)
 
@@ -783,16 +787,25 @@ def _line_of_next_statement() -> int:
     return frame.f_back.f_lineno + 1
 
 
-@pytest.mark.parametrize("solver", ["wcsph", "dfsph"])
+@pytest.mark.parametrize("solver", ["wcsph", "delta_sph", "dfsph"])
 def test_default_scenes_have_no_findings(solver):
     for w in (
         scenes.dam_break(solver=solver),
-        scenes.hydrostatic_tank(24.0, 16.0, 8.0, solver=solver),
-        scenes.hydrostatic_tank(24.0, 16.0, 8.0, ramp_time=1.0, solver=solver),
         small_dam(solver=solver, preflight="warn"),
     ):
         assert w.check() == []
         w.step()  # with the default preflight="warn": a warning would be an error here
+
+
+def test_the_tank_at_its_defaults_has_no_findings():
+    for w in (
+        scenes.hydrostatic_tank(24.0, 16.0, 8.0),
+        scenes.hydrostatic_tank(24.0, 16.0, 8.0, ramp_time=1.0),
+        scenes.BUILTIN["hydrostatic"][0](),
+    ):
+        assert (w.solver, w.wall_model) == ("delta_sph", "adami")
+        assert w.check() == []
+        w.step()
 
 
 # --------------------------------------------------------------------------- 6. describe

@@ -11,18 +11,28 @@ import math
 import numbers
 import re
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ._core import SphWorld, sample_box_walls, sample_lattice, sample_polygon, sample_polyline
+from ._core import (
+    PreflightError,
+    PreflightWarning,
+    SphWorld,
+    sample_box_walls,
+    sample_lattice,
+    sample_polygon,
+    sample_polyline,
+)
 
 __all__ = [
     "BUILTIN",
     "PROBE_FIELDS",
     "BUILTIN_ARGS",
     "SceneError",
+    "TANK_REFUSALS",
     "build",
     "dam_break",
     "default_wall_layers",
@@ -124,12 +134,33 @@ def hydrostatic_tank(
     height: float,
     fluid_height: float,
     wall_layers: int | None = None,
+    start: str = "hydrostatic",
     **params: Any,
 ) -> SphWorld:
     """A width x height tank (walls as in :func:`dam_break`) filled wall to wall with fluid at
-    rest to a depth of fluid_height above the floor's inner face. At equilibrium the pressure
-    is rho0 |g| (H - y), H being the free surface.
+    rest: fluid_height / spacing rows of it above the floor's inner face. At equilibrium the
+    pressure is rho0 |g| (H - y), H being the free surface.
+
+    The scene's defaults choose what a tank at rest needs: ``solver="delta_sph"`` and
+    ``wall_model="adami"`` unless given. The combinations in :data:`TANK_REFUSALS`, measured
+    not to hold the hydrostatic pressure, are refused before the first step with a
+    PreflightWarning (PreflightError under ``preflight="error"``) that names the reason and a
+    setting that works.
+
+    ``start="hydrostatic"`` (the default) starts the fluid in that equilibrium: each row is
+    compressed to the density the equation of state gives its depth, rho0 (1 + rho0 |g| d /
+    k)^(1 / gamma) (k the stiffness), by spacing the rows dx rho0 / rho apart (the summation
+    density then sums to it) and, where density is state (delta-SPH), by starting the
+    densities at it; H is then slightly below the floor + fluid_height of an uncompressed
+    column. Without it (``start="lattice"``, or under a gravity ramp or a gravity that is not
+    along -y, where no such state exists) the fluid starts on the uncompressed lattice and
+    falls into its equilibrium, ringing with pressure waves that nothing in a tank at rest
+    damps quickly.
     """
+    if start not in ("hydrostatic", "lattice"):
+        raise ValueError(f'start: must be "hydrostatic" or "lattice", got {start!r}')
+    params.setdefault("solver", "delta_sph")
+    params.setdefault("wall_model", "adami")
     world, dx, layers = _tank(("width", "height"), width, height, wall_layers, params)
     _whole("fluid_height", fluid_height, dx)
     offset = layers * dx
@@ -139,8 +170,91 @@ def hydrostatic_tank(
             f"fluid_height: {fluid_height} does not fit inside the walls (inner height {inner_h})"
         )
     world.add_boundary(sample_box_walls((0.0, 0.0), (width, height), dx, layers))
-    world.add_fluid(sample_lattice((offset, offset), (inner_w, fluid_height), dx))
+    fluid = sample_lattice((offset, offset), (inner_w, fluid_height), dx)
+    _refuse_for_tank(world)
+    gx, gy = world.gravity
+    if start == "lattice" or world.ramp_time > 0.0 or gx != 0.0 or gy >= 0.0:
+        world.add_fluid(fluid)
+        return world
+    rows = int(round(fluid_height / dx))
+    ratio = _hydrostatic_compression(rows, dx, -gy, world.rest_density, world.stiffness,
+                                     world.gamma)  # fmt: skip
+    # rows from the floor up, each dx / ratio thick
+    thickness = dx / ratio
+    centres = offset + np.cumsum(thickness) - 0.5 * thickness
+    row = np.rint((fluid[:, 1] - offset) / dx - 0.5).astype(int)
+    fluid[:, 1] = centres[row]
+    world.add_fluid(fluid)
+    state = world.solver_state()
+    if "densities" in state:
+        world.set_solver_state({"densities": state["densities"] * ratio[row]})
     return world
+
+
+#: What does not hold a tank at rest, measured in the built-in "hydrostatic" scene (24 x 16,
+#: 8 deep, h = dx = 0.5, c0 = 980, dt = 5e-4, hydrostatic start) against what a tank at rest
+#: has to give: pressure within 2 % RMS of rho0 g (H - y) below the top two rows, floor
+#: pressure within 3 %, kinetic energy below 1e-4 m g H per particle and not growing.
+#: (solver, wall model or None for any, kernel or None for any) -> the reason, with a setting
+#: that works.
+TANK_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
+    ("wcsph", None, None): (
+        "wcsph's summation density scatters particle pressures at this sound speed (at "
+        "c0 = 980 a relative density error of 1e-5 is 7 % of a 16 m column's pressure): "
+        "measured, 10 to 47 % RMS off rho0 g (H - y) within 5 s with summation walls, and with "
+        "Adami walls the kinetic energy grows from 5e-4 to 1.6e-2 m g H per particle; use "
+        'solver="delta_sph" (the scene\'s default)'
+    ),
+    ("dfsph", None, None): (
+        "dfsph does not settle a tank at rest: measured, kinetic energy 6e-4 to 4.7e-3 m g H "
+        "per particle and pressure 22 to 96 % RMS off rho0 g (H - y) within 5 s; use "
+        'solver="delta_sph" (the scene\'s default)'
+    ),
+    ("delta_sph", "summation", "cubic_spline"): (
+        "delta_sph with summation walls and the cubic spline misses the hydrostatic pressure "
+        "near the walls: measured, 2.3 % RMS at h = dx and the floor pressure 7.8 % off at "
+        'h = 1.5 dx after 10 s; use wall_model="adami" (the scene\'s default)'
+    ),
+}
+
+
+def _refuse_for_tank(world: SphWorld) -> None:
+    """Warns (raises under preflight="error") for a combination in TANK_REFUSALS."""
+    mode = world.parameters()["preflight"]
+    if mode == "off":
+        return
+    for (solver, wall, kernel), why in TANK_REFUSALS.items():
+        if (
+            world.solver == solver
+            and wall in (None, world.wall_model)
+            and kernel
+            in (
+                None,
+                world.kernel,
+            )
+        ):
+            if mode == "error":
+                err = PreflightError(
+                    f"pre-flight checks failed (nothing was stepped):\ntank_at_rest: {why}"
+                )
+                err.findings = [("tank_at_rest", why)]
+                raise err
+            warnings.warn(PreflightWarning(f"tank_at_rest: {why}"), stacklevel=3)
+
+
+def _hydrostatic_compression(
+    rows: int, dx: float, g: float, rho0: float, stiffness: float, gamma: float
+) -> np.ndarray:
+    """rho / rho0 of each of `rows` rows of thickness dx rho0 / rho (bottom first) in a column
+    under gravity g, at the Tait density of the pressure rho0 g (depth of the row's centre):
+    the depths depend on the compression above, so it is iterated to a fixed point (the
+    compression is below 1 % at c0 >= 10 sqrt(g H); three rounds reach round-off)."""
+    ratio = np.ones(rows)
+    for _ in range(6):
+        thickness = dx / ratio
+        above = np.cumsum(thickness[::-1])[::-1] - 0.5 * thickness  # depth of each centre
+        ratio = (1.0 + rho0 * g * above / stiffness) ** (1.0 / gamma)
+    return ratio
 
 
 # --------------------------------------------------------------------------- scene files
@@ -676,16 +790,16 @@ BUILTIN = {
         "dam break: a 16 x 16 column collapses in a 48 x 32 tank, 10 s",
     ),
     "hydrostatic": (
-        lambda **kw: hydrostatic_tank(24, 16, 8, **{"ramp_time": 1.0, **kw}),
+        lambda **kw: hydrostatic_tank(24, 16, 8, **kw),
         {"until": 5.0, "every": 100},
-        "a 24 x 16 tank filled 8 deep, gravity ramped in over 1 s, 5 s",
+        "a 24 x 16 tank filled 8 deep, starting in hydrostatic equilibrium, 5 s",
     ),
 }
 
 #: The keyword arguments each built-in scene takes besides SphWorld's.
 BUILTIN_ARGS = {
     "dam-break": ("res_x", "res_y", "fluid_width", "fluid_height", "wall_layers"),
-    "hydrostatic": ("wall_layers",),
+    "hydrostatic": ("wall_layers", "start"),
 }
 
 _SCENE_FILES = Path(__file__).parent / "scene_files"
