@@ -377,6 +377,111 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     )
 
 
+def buchner() -> np.ndarray:
+    """Buchner's (2002) pressure at sensor P1: (T, p / (rho0 g H)) rows (see the data file)."""
+    rows = (line for line in (DATA / "buchner2002_p1.csv").open() if not line.startswith("#"))
+    return np.loadtxt(list(rows)[1:], delimiter=",")
+
+
+#: The impact case's criterion: the trace's mean |p - p_exp| over the experiment's points, at
+#: most a quarter of the pressure the experiment holds after the first impact (its plateau,
+#: 0.55 rho0 g H over 3.0 <= T <= 5.3). A criterion on the quantity measured, not a number
+#: read off a run: today's runs miss it (see dam_break_impact).
+IMPACT_TOL = 0.25 * 0.55
+#: The plateau window: after the first impact, before the returning jet's (T about 5.8).
+IMPACT_PLATEAU = (3.0, 5.3)
+
+
+def dam_break_impact(resolution: int = 20) -> CaseResult:
+    """A dam break against the far wall with a wall pressure probe, against Buchner's (2002)
+    experiment in the set-up of Marrone et al. (2011): a column H high and 2H long at one end
+    of a tank 5.366 H long (3 H high, closed), sensor P1 on the far wall 0.01 H above the
+    floor, sampled with SphWorld.sample every 0.01 in T = t sqrt(g / H). c0 = 20 sqrt(g H)
+    (Marrone et al.: as good as 40 sqrt(g H)); the laminar viscosity nu = alpha h c0 / 8 with
+    their artificial-viscosity alpha = 0.02 (the 2D equivalence of Monaghan 2005, Rep. Prog.
+    Phys. 68, 1703); free-slip walls, as their ghost particles (no-slip walls with this
+    viscosity hold the front back: measured, the first impact at T = 2.75 instead of 2.42 at
+    H / dx = 40; validation.cases.dam_break's docstring has the same finding for Martin &
+    Moyce's column).
+
+    Error: mean |p - p_exp| / (rho0 g H) over the experiment's points (T >= 2); details: the
+    arrival time (p first above 0.3 rho0 g H; experiment 2.57), the mean plateau pressure
+    (IMPACT_PLATEAU; experiment 0.55) and the trace's noise (rms of p minus its running median
+    over 0.05 in T, after the arrival; the experiment's, resampled, is about 0.03).
+
+    Measured (delta-SPH, Adami walls, H / dx = 40): arrival 2.42, but the plateau pressure is
+    1.05 rho0 g H, twice the experiment's, and the noise 0.55 (WCSPH 1.7): the pressure at
+    the wall foot is neither right nor smooth yet, at 20 or 40 particles per H.
+    """
+    n = resolution
+    H, g, rho0 = 1.0, 1.0, 1.0
+    dx = H / n
+    h = _h(dx)
+    c0 = 20.0 * math.sqrt(g * H)
+    nu = 0.02 * h * c0 / 8.0
+    length = round(5.366 * H / dx) * dx
+    m = WALL_LAYERS * dx
+    world = _world(
+        h=h,
+        spacing=dx,
+        rest_density=rho0,
+        gravity=(0.0, -g),
+        viscosity=nu,
+        sound_speed=c0,
+        dt=_time_step(h, c0, nu),
+        domain=(-m, -m, length + m, 3.0 * H + m),
+        wall_model="adami",
+        wall_slip="free-slip",
+        solver="delta_sph",
+    )
+    world.add_boundary(
+        sample_box_walls((-m, -m), (length + 2 * m, 3.0 * H + 2 * m), dx, WALL_LAYERS)
+    )
+    world.add_fluid(sample_lattice((0.0, 0.0), (2.0 * H, H), dx))
+    exp = buchner()
+    t_scale = math.sqrt(g / H)
+    probe = np.array([[length, 0.01 * H]])
+    run = _Run(world)
+    start = time.perf_counter()
+    T, P = [], []
+    while world.time * t_scale < float(exp[:, 0].max()):
+        run.until(world.time + 0.01 / t_scale)
+        p = world.sample(probe, fields="pressure")["pressure"][0]
+        T.append(world.time * t_scale)
+        P.append(0.0 if np.isnan(p) else float(p) / (rho0 * g * H))  # no fluid near: dry
+    wall = time.perf_counter() - start
+    T_arr, P_arr = np.array(T), np.array(P)
+    after = exp[:, 0] >= 2.0
+    error = float(np.mean(np.abs(np.interp(exp[after, 0], T_arr, P_arr) - exp[after, 1])))
+    lo, hi = IMPACT_PLATEAU
+    plateau = (T_arr >= lo) & (T_arr <= hi)
+    wet = P_arr > 0.3
+    arrival = float(T_arr[np.argmax(wet)]) if wet.any() else math.nan
+    k = np.arange(2, len(P_arr) - 2)
+    median = np.median(np.stack([P_arr[k + d] for d in range(-2, 3)]), axis=0)
+    late = T_arr[k] >= arrival if wet.any() else np.zeros(len(k), dtype=bool)
+    noise = float(np.sqrt(np.mean((P_arr[k][late] - median[late]) ** 2))) if late.any() else 0.0
+    return CaseResult(
+        case="dam_break_impact",
+        label="dam break against a wall, pressure P1",
+        resolution=n,
+        error=error,
+        tolerance=IMPACT_TOL,
+        metric="mean abs(p - p_exp) at P1, units of rho0 g H",
+        n_fluid=world.n_fluid,
+        n_boundary=world.n_boundary,
+        steps=world.steps,
+        max_density_error=run.max_density_error(),
+        wall_time=wall,
+        details={
+            "arrival": arrival,
+            "plateau": float(P_arr[plateau].mean()) if plateau.any() else math.nan,
+            "noise": noise,
+        },
+        series={"T": T_arr, "p": P_arr, "p_exp": exp},
+    )
+
+
 # --------------------------------------------------------------------------- channel flows
 
 POISEUILLE_TOL = {10: 0.025, 20: 0.008, 40: 0.004}
@@ -643,6 +748,7 @@ CASES: dict[str, tuple[Any, int, int]] = {
     "hydrostatic_summation": (lambda resolution: hydrostatic(resolution, "summation"), 10, 20),
     "dam_break_square": (lambda resolution: dam_break("square", resolution), 15, 30),
     "dam_break_1x2": (lambda resolution: dam_break("1x2", resolution), 10, 20),
+    "dam_break_impact": (dam_break_impact, 20, 40),
     "poiseuille": (poiseuille, 10, 20),
     "couette": (couette, 10, 20),
     "cavity_re100": (lambda resolution: cavity(100, resolution), 20, 30),

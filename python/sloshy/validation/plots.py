@@ -37,6 +37,15 @@ def plot(result: CaseResult, out_dir: str | Path) -> Path:
         b.axhline(s["p_ref"][0], color="k", lw=0.8)
         b.set_xlabel("t sqrt(g / H)")
         b.set_ylabel("bottom-row pressure")
+    elif result.case == "dam_break_impact":
+        fig, axes = _figure(1)
+        a = axes[0]
+        a.plot(s["T"], s["p"], "-", lw=0.8, label="sloshy, P1")
+        a.plot(s["p_exp"][:, 0], s["p_exp"][:, 1], "ks", ms=3, label="Buchner 2002")
+        a.set_xlabel("T = t sqrt(g / H)")
+        a.set_ylabel("p / (rho0 g H)")
+        a.set_ylim(-0.2, 3.0)
+        a.legend()
     elif result.case.startswith("dam_break"):
         square = "height_exp" in s
         fig, axes = _figure(2 if square else 1)
