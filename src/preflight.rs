@@ -4,7 +4,7 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
-use crate::params::{Choice, Params, TimeStep};
+use crate::params::{Choice, Params, Solver, TimeStep};
 use crate::particles::{Fluid, WallView, Walls};
 use crate::real::Real;
 use crate::timestep::{describe_condition, Condition, StepLimits, RECOMMENDED};
@@ -36,7 +36,8 @@ pub struct Checks<'a, T: Real, K: Kernel> {
 }
 
 /// Pre-flight checks of the current state: fluid particles closer than half the spacing (or
-/// coincident), fluid inside walls, a kernel too narrow for its spacing, and a dt (or an
+/// coincident), fluid inside walls, a kernel too narrow for its spacing, DFSPH asked for
+/// tension (clamp_pressure=False), and a dt (or an
 /// adaptive dt_safety) above the solver's stability limit, naming the binding condition and the
 /// largest safe dt. Empty when all is well.
 pub fn check<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
@@ -67,6 +68,17 @@ pub fn check<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
     }
     if !out.iter().any(|f| f.code == "fluid_in_wall") {
         out.extend(fluid_inside_walls(c));
+    }
+    if c.params.solver == Solver::Dfsph && !c.params.clamp_pressure {
+        out.push(Finding {
+            code: "dfsph_tension",
+            message: "dfsph's pressure solve corrects compression only (its pressures are >= 0, \
+                      as Bender & Koschier's), so it cannot give the tension that \
+                      clamp_pressure=False asks for (measured: the Taylor-Green vortex diverges \
+                      within 35 steps, start-up Poiseuille and Couette flows end 11 to 49 % \
+                      off); use solver=\"wcsph\" or \"delta_sph\", or clamp_pressure=True"
+                .to_string(),
+        });
     }
     out.extend(check_dt(c));
     out

@@ -507,9 +507,13 @@ def cmd_tradeoff(args) -> int:
         )
         return 130
     out = Path(args.out)
-    failed = [r for r in rows if r["status"] != "ok"]
+    failed = [r for r in rows if r["status"] == "failed"]
+    refused = [r for r in rows if r["status"] == "refused"]
     print((out / "table.md").read_text())
-    print(f"{len(rows)} runs, {len(failed)} failed -> {out}/table.md, table.csv, pareto.png")
+    print(
+        f"{len(rows)} runs, {len(failed)} failed, {len(refused)} refused up front -> "
+        f"{out}/table.md, table.csv, pareto.png"
+    )
     return 0
 
 

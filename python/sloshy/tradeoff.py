@@ -23,6 +23,8 @@ larger and the stability conditions choose each step.
 from __future__ import annotations
 
 import csv
+import functools
+import hashlib
 import json
 import math
 import os
@@ -35,7 +37,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from . import __version__
-from ._core import PreflightWarning
+from ._core import PreflightError, PreflightWarning
 from .progress import Progress
 from .validation import cases as _cases
 
@@ -55,12 +57,12 @@ SETTINGS: dict[str, tuple[dict[str, Any], str]] = {
     "wcsph-seed-viscosity": ({"viscosity_form": "seed"}, "the seed's viscosity, rho_ij = rho_j"),
     "wcsph-summation-walls": ({"wall_model": "summation"}, "the seed's summation walls"),
     "delta-sph": (
-        {"solver": "delta_sph", "density_diffusion": 0.2},
-        "delta-SPH: continuity + density diffusion 0.2 (the default)",
+        {"solver": "delta_sph"},
+        "delta-SPH: continuity + density diffusion 0.1 (Molteni & Colagrossi's; the default)",
     ),
-    "delta-sph-0.1": (
-        {"solver": "delta_sph", "density_diffusion": 0.1},
-        "delta-SPH with Molteni & Colagrossi's diffusion 0.1",
+    "delta-sph-0.2": (
+        {"solver": "delta_sph", "density_diffusion": 0.2},
+        "delta-SPH with twice the diffusion, 0.2",
     ),
     "dfsph": (
         {"solver": "dfsph", "time_step": "adaptive"},
@@ -80,15 +82,27 @@ COLUMNS = (
 )  # fmt: skip
 
 
+@functools.cache
+def build() -> str:
+    """The build the numbers come from: the version and the first 16 hex digits of the
+    SHA-256 of the compiled core (any change of the Rust code is a new build)."""
+    from . import _core
+
+    digest = hashlib.sha256(Path(_core.__file__).read_bytes()).hexdigest()[:16]
+    return f"{__version__}+{digest}"
+
+
 def _key(case: str, level: str, setting: str, overrides: dict[str, Any]) -> str:
-    """What identifies a run in the cache: a changed setting is a new run."""
-    return json.dumps([case, level, setting, overrides], sort_keys=True)
+    """What identifies a run in the cache: a changed setting, or another build of the core,
+    is a new run (a cached row of an older build is not reused)."""
+    return json.dumps([case, level, setting, overrides, build()], sort_keys=True)
 
 
 def machine() -> dict[str, Any]:
     """The machine and build the numbers come from."""
     return {
         "sloshy": __version__,
+        "build": build(),
         "python": platform.python_version(),
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
@@ -115,7 +129,9 @@ def run_one(case: str, level: str, setting: str, overrides: dict[str, Any]) -> d
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            with _cases.settings(**overrides):
+            # preflight="error": a setting the library refuses for a case is refused before
+            # its first step, with the finding as the reason, rather than run and timed
+            with _cases.settings(**{"preflight": "error", **overrides}):
                 r = fn(resolution=resolution)
             row.update(
                 label=r.label,
@@ -127,6 +143,17 @@ def run_one(case: str, level: str, setting: str, overrides: dict[str, Any]) -> d
                 metric=r.metric,
                 status="ok",
                 message="",
+            )
+        except PreflightError as e:  # refused up front: the reason is the finding
+            row.update(
+                particles=0,
+                steps=0,
+                wall_s=0.0,
+                error=math.nan,
+                max_density_error=math.nan,
+                metric="",
+                status="refused",
+                message="; ".join(f"{code}: {msg}" for code, msg in e.findings),
             )
         except Exception as e:  # a failed run is a result too
             row.update(
@@ -321,7 +348,7 @@ def summary(rows: list[dict[str, Any]], level: str = "fine") -> str:
             if r is None:
                 cells.append("")
             elif r["status"] != "ok":
-                cells.append("failed")
+                cells.append(r["status"])  # failed, or refused up front
             else:
                 cells.append(f"{r['error']:.3g} / {r['wall_s']:.2f} s")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
@@ -361,7 +388,7 @@ def markdown(rows: list[dict[str, Any]], machine_info: dict[str, Any] | None = N
             else:
                 lines.append(
                     f"| {r['setting']} | {r['resolution']} | | | {r['wall_s']:.2f} | "
-                    f"failed: {r['message'][:60]} | |"
+                    f"{r['status']}: {r['message'][:60]} | |"
                 )
     return "\n".join(lines) + "\n"
 
@@ -418,7 +445,7 @@ def pareto(rows: list[dict[str, Any]], path: str | Path) -> Path:
             ax.text(
                 0.02,
                 0.02,
-                "failed: " + ", ".join(f"{r['setting']} ({r['resolution']})" for r in failed),
+                ", ".join(f"{r['setting']} ({r['resolution']}) {r['status']}" for r in failed),
                 transform=ax.transAxes,
                 fontsize=7,
                 color="0.3",
