@@ -222,3 +222,22 @@ def test_every_dam_break_option_is_right_or_refused(solver, wall, kernel):
         assert kernel == "wendland_c2" and "h >= 1.5 dx" in why, why
         kw.update(h=0.75, spacing=0.5)
     assert dam_break_front_error(scenes.dam_break(**kw)) <= 0.25
+
+
+# --------------------------------------------------------------------------- impact
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("wall", WALLS)
+def test_the_impact_case_completes_with_every_solver_and_wall_model(solver, wall):
+    """The dam break against a wall (validation.cases.dam_break_impact, H / dx = 20) runs to
+    the experiment's end with each solver x wall model: no particle leaks through a wall, the
+    front arrives (the probe reads above 0.3 rho0 g H) before T = 3 (experiment: 2.57)."""
+    from sloshy.validation import cases
+
+    with cases.settings(solver=solver, wall_model=wall):
+        r = cases.dam_break_impact(20)
+    assert r.series["T"][-1] >= r.series["p_exp"][:, 0].max() - 0.01
+    assert np.isfinite(r.error) and np.isfinite(r.details["plateau"])
+    assert r.details["arrival"] < 3.0, r.details

@@ -128,3 +128,15 @@ def test_command_prints_the_table_and_writes_plots(tmp_path):
     text = readme.read_text()
     assert "old" not in text and text.startswith("intro\n") and text.endswith("rest\n")
     assert "![Poiseuille start-up](plots/poiseuille.png)" in text
+
+
+@pytest.mark.parametrize(
+    "resolution", [10, pytest.param(20, marks=pytest.mark.slow)], ids=["10", "20"]
+)
+def test_a_free_slip_front_keeps_martin_and_moyces_late_speed(resolution):
+    """The 1 x 2 front's late speed dZ/dT (T >= 4; experiment 1.715) with free-slip walls:
+    within 10 % of the experiment, whose real floor has a friction no model here represents
+    (the no-slip floor at the case's viscosity trails: validation.cases.dam_break)."""
+    with validation.settings(wall_slip="free-slip"):
+        r = validation.dam_break("1x2", resolution=resolution)
+    assert r.details["late_front_speed"] == pytest.approx(1.715, rel=0.10)

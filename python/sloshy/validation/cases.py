@@ -303,9 +303,27 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     Error: mean |Z_sim - Z_exp| over the experimental points. Tolerance: two physical gaps
     that resolution does not close. Early on the simulated front leads: the experiments' gate
     took time to open. Late in the 1 x 2 run the simulated front trails (Z = 12.2 against 14.0
-    at T = 9.2 with 20 particles per width): the tongue is then only a few particles deep, and
-    summation density and the no-slip floor slow it. Measured: square 0.075 and 0.125 a at 15
-    and 30 particles per width (held to 0.25); 1 x 2 0.53 and 0.40 a at 10 and 20 (held to 0.8).
+    at T = 9.2 with 20 particles per width). Measured: square 0.075 and 0.125 a at 15 and 30
+    particles per width (held to 0.25); 1 x 2 0.53 and 0.40 a at 10 and 20 (held to 0.8).
+
+    Why the 1 x 2 front trails late, and more resolution does not help: friction of the no-slip
+    floor with this viscosity (nu = 1e-3 a sqrt(g a), a Reynolds number of 1000; the water of
+    the experiment had about 4e4), whose boundary layer, sqrt(nu t) ~ 0.1 a by T = 9, is as
+    deep as the tongue. Measured with the late front speed dZ/dT (least squares over the
+    experiment's points at T >= 4; experiment 1.715), WCSPH, Adami walls:
+
+        no-slip, nu = 3e-3:          0.95     (20 particles per width)
+        no-slip, nu = 1e-3:          1.43     (20), 1.27 (40): resolution resolves the
+                                              boundary layer better, and the front slows more
+        no-slip, nu = 1e-4:          1.725    (20)
+        free-slip, nu = 1e-3:        1.833    (20), 1.847 (40): converged, 7 % above the
+                                              experiment, whose real floor has friction
+        summation walls, no-slip:    1.42     (20): the wall model is not the cause
+        no pressure clamp:           diverges at t = 1.38 (tensile instability), not testable
+
+    The case keeps the no-slip floor and nu = 1e-3 (its tolerance says what that costs);
+    details["late_front_speed"] reports the speed. For a dam break whose front matters, use
+    free-slip walls or a smaller viscosity.
     """
     if column not in ("square", "1x2"):
         raise ValueError(f'column: must be "square" or "1x2", got {column!r}')
@@ -351,7 +369,13 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
     wall = time.perf_counter() - start
     T, Z, eta = np.array(T), np.array(Z) + 0.5 * dx, np.array(eta)
     front_err = float(np.mean(np.abs(np.interp(fronts[:, 0], T, Z) - fronts[:, 1])))
-    details: dict[str, Any] = {"front_error": front_err}
+    late = fronts[:, 0] >= 4.0  # the 1 x 2 column's late phase (the square's ends at T = 3)
+    late_speed = (
+        float(np.polyfit(fronts[late, 0], np.interp(fronts[late, 0], T, Z), 1)[0])
+        if late.sum() >= 2
+        else math.nan
+    )
+    details: dict[str, Any] = {"front_error": front_err, "late_front_speed": late_speed}
     series: dict[str, Any] = {"T": T, "Z": Z, "eta": eta, "front_exp": fronts}
     if column == "square":
         heights = data["square"]["height"]
@@ -379,8 +403,9 @@ def dam_break(column: str = "square", resolution: int = 20) -> CaseResult:
 
 def buchner() -> np.ndarray:
     """Buchner's (2002) pressure at sensor P1: (T, p / (rho0 g H)) rows (see the data file)."""
-    rows = (line for line in (DATA / "buchner2002_p1.csv").open() if not line.startswith("#"))
-    return np.loadtxt(list(rows)[1:], delimiter=",")
+    with (DATA / "buchner2002_p1.csv").open() as f:
+        rows = [line for line in f if not line.startswith("#")]
+    return np.loadtxt(rows[1:], delimiter=",")
 
 
 #: The impact case's criterion: the trace's mean |p - p_exp| over the experiment's points, at
