@@ -99,5 +99,6 @@ def test_the_command(tmp_path, capsys):
                      "wcsph,delta-sph", "--resolutions", "coarse"])  # fmt: skip
     assert code == 0
     text = capsys.readouterr()
-    assert "2 runs, 0 failed, 0 refused up front" in text.out and "[2/2] couette coarse (10) delta-sph" in text.err
+    assert "2 runs, 0 failed, 0 refused up front" in text.out
+    assert "[2/2] couette coarse (10) delta-sph" in text.err
     assert cli.main(["tradeoff", "--out", str(out), "--cases", "nope"]) == 2
