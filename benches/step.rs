@@ -1,6 +1,9 @@
-//! Criterion benchmarks: each phase of a step, the full step, and the bare neighbour-gather
-//! pass (sum W over the fluid neighbours, nothing else: the floor a step is measured against),
-//! on a dam break of about 10k, 100k, 1M and 4M fluid particles, f32 and f64, 1 and 2 threads.
+//! Criterion benchmarks: `World::step` as users run it for every solver (group `world_step`:
+//! wcsph, delta_sph and dfsph with its adaptive dt, f32 and f64, 10k, 100k and 1M fluid
+//! particles, 2 threads); and for WCSPH each phase of a step, the phases in sequence (`step`:
+//! WCSPH's phases called one by one), and the bare neighbour-gather pass (sum W over the fluid
+//! neighbours, nothing else: the floor a step is measured against), on a dam break of about
+//! 10k, 100k, 1M and 4M fluid particles, f32 and f64, 1 and 2 threads.
 //!
 //!     cargo bench                              # everything (about 15 minutes on 2 cores)
 //!     cargo bench -- 'step/f64/100000/'        # a subset (criterion's name filter)
@@ -16,7 +19,7 @@ mod common;
 
 use common::{Rewinding, PHASES};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use sloshy::{Params, Real};
+use sloshy::{Params, Real, Solver, TimeStep};
 use std::time::Duration;
 
 /// Steps before a benchmark world rewinds to its initial state (benches/common).
@@ -132,7 +135,54 @@ fn bench_scene_costs(c: &mut Criterion) {
     group.finish();
 }
 
+/// `World::step` for every solver on the dam break, 2 threads: delta-SPH at the seed's fixed
+/// dt, DFSPH with the adaptive step it is made for (dt 1e-2 as the cap).
+fn bench_world_step<T: Real>(c: &mut Criterion) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .expect("thread pool");
+    let solvers = [
+        ("wcsph", Params::default()),
+        (
+            "delta_sph",
+            Params {
+                solver: Solver::DeltaSph,
+                ..Params::default()
+            },
+        ),
+        (
+            "dfsph",
+            Params {
+                solver: Solver::Dfsph,
+                time_step: TimeStep::Adaptive,
+                dt: 1e-2,
+                ..Params::default()
+            },
+        ),
+    ];
+    for &n in &SIZES[..3] {
+        for (name, params) in &solvers {
+            let mut run = Rewinding::new(
+                pool.install(|| common::dam_break::<T>(n, params.clone())),
+                REWIND,
+            );
+            let mut group = c.benchmark_group("world_step");
+            group.throughput(Throughput::Elements(run.world.n_fluid() as u64));
+            group.sample_size(10);
+            group.measurement_time(Duration::from_secs(if n >= 1_000_000 { 8 } else { 3 }));
+            let id = format!("{}/{}/{}/2t", name, T::NAME, n);
+            group.bench_function(BenchmarkId::from_parameter(&id), |b| {
+                b.iter_custom(|iters| pool.install(|| (0..iters).map(|_| run.world_step()).sum()))
+            });
+            group.finish();
+        }
+    }
+}
+
 fn benches(c: &mut Criterion) {
+    bench_world_step::<f64>(c);
+    bench_world_step::<f32>(c);
     bench_scene_costs(c);
     bench_precision::<f32>(c);
     bench_precision::<f64>(c);

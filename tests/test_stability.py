@@ -911,3 +911,21 @@ def test_dt_is_the_cap_and_last_dt_the_step_taken():
     assert w.dt == 5e-4 and w.last_dt < 5e-4
     w.dt = w.dt
     assert w.dt == 5e-4 and "at most 5e-4" in w.describe()
+
+
+def test_dfsph_reports_the_mean_compression_it_leaves():
+    """solver_stats()["density_error"] is the mean compression max(rho - rho_lattice, 0) /
+    rho0 the step predicts, and "converged" means it is within density_tolerance: measured
+    independently from the densities the world then has (the prediction is linear in dt, so
+    the two agree to about 1 %)."""
+    w = scenes.dam_break(solver="dfsph", time_step="adaptive", dt=0.01)
+    tol = w.parameters()["density_tolerance"]
+    errors = []
+    for _ in range(40):
+        w.step()
+        s = w.solver_stats()
+        measured = np.mean(np.maximum(w.densities - w.rest_density, 0.0)) / w.rest_density
+        assert s["density_error"] == pytest.approx(measured, rel=0.02, abs=1e-6)
+        assert s["converged"] == (s["density_error"] <= tol and s["density_iterations"] < 100)
+        errors.append(s["density_error"])
+    assert max(errors) > 10 * 1e-6  # the comparison is not between zeros

@@ -99,9 +99,22 @@ impl<T: Real> Rewinding<T> {
 
     /// One step timed as [`timed_step`]; the rewind itself is not timed.
     pub fn step(&mut self, timed: Option<usize>) -> Duration {
+        self.rewind_if_due();
+        timed_step(&mut self.world, timed)
+    }
+
+    /// One `World::step`, as users run it (the solver's own phases, its pressure solve, an
+    /// adaptive dt); the rewind is not timed.
+    pub fn world_step(&mut self) -> Duration {
+        self.rewind_if_due();
+        let start = Instant::now();
+        self.world.step().expect("step");
+        start.elapsed()
+    }
+
+    fn rewind_if_due(&mut self) {
         if self.world.steps() >= self.initial.steps() + self.window {
             self.world.clone_from(&self.initial);
         }
-        timed_step(&mut self.world, timed)
     }
 }

@@ -917,7 +917,9 @@ impl SphWorld {
     }
 
     /// What the last step's pressure solve did, as a dict: density_iterations,
-    /// divergence_iterations, density_error (mean relative, after the solve) and converged.
+    /// divergence_iterations, density_error (the mean over the fluid of max(rho* - rho_lattice,
+    /// 0) / rho0 of the densities the step predicts, after the solve) and converged (that
+    /// error within density_tolerance, and both solves within max_iterations).
     /// DFSPH only; zeros for the explicit solvers.
     fn solver_stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let st = self.with_world(|world| with!(world, w => w.solver_stats()))?;

@@ -255,7 +255,12 @@ impl<T: Real> Dfsph<T> {
             let err = density_stiffness(
                 rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
             );
-            stats.density_error = err;
+            // what is reported, and what "converged" means: the mean compression of the
+            // predicted density against rho0 itself, max(rho*_i - rho0, 0) / rho0, not the
+            // excess over the target rho0 (1 + tol) that the iterations correct
+            let (rho, rate) = (&f.rho, &st.rate);
+            stats.density_error =
+                mean_relative(n, rho0, |i| (rho[i] + dt * rate[i] - rho0).max(T::ZERO));
             // stagnation: an error the pressure cannot remove (the summation density of a
             // sheared lattice varies by ~0.1 % with no compression at all) would otherwise
             // build pressure for max_iterations and wreck the flow
@@ -267,7 +272,7 @@ impl<T: Real> Dfsph<T> {
             let min_done = stats.density_iterations >= MIN_DENSITY_ITERATIONS;
             let stop = min_done && (err <= tol || stalled) || stats.density_iterations >= max_it;
             if stop {
-                stats.converged &= err <= tol;
+                stats.converged &= stats.density_error <= tol;
                 // the correction just computed is not applied: take it back out of pr
                 f.pr.par_iter_mut()
                     .zip(st.k.par_iter())
