@@ -5,11 +5,14 @@ and the README's example runs."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import re
 from pathlib import Path
 from types import ModuleType
 
+import h5py
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,6 +66,34 @@ def check_probe(r: dict) -> None:
     assert r["max_gauge_speed"] == 0.0
 
 
+def check_dataset(r: dict) -> None:
+    folder = Path(r["dataset"])
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert (folder / "runs.csv").read_text().count("\n") == r["runs"] + 1  # a header, a row each
+    assert r["runs"] == 4 and (r["train"], r["valid"], r["test"]) == (2, 1, 1)
+    assert r["frames"] == meta["sequence_length_train"] + 1 == 4  # 60 steps, every 20
+    assert meta["dt"] == 5e-4 and meta["write_every"] == 20 and meta["dx"] == 0.5
+    assert meta["default_connectivity_radius"] == pytest.approx(1.45 * meta["dx"], abs=0.01)
+    lower, upper = np.array(meta["bounds"]).T
+    sizes = []
+    for split in ("train", "valid", "test"):
+        with h5py.File(folder / f"{split}.h5", "r") as f:
+            assert sorted(f) == [f"{k:05d}" for k in range(int(r[split]))]
+            assert meta[f"num_trajs_{split}"] == r[split]
+            for g in f.values():
+                x, kind = g["position"][:], g["particle_type"][:]
+                assert x.dtype == np.float32 and kind.dtype == np.int32
+                assert x.shape == (r["frames"], len(kind), 2)
+                assert set(np.unique(kind)) == {0, 1}  # fluid and (fixed) walls
+                assert ((x >= lower) & (x <= upper)).all()  # inside the tank
+                sizes.append(len(kind))
+    assert max(sizes) == meta["num_particles_max"]
+    for key in ("vel_mean", "vel_std", "acc_mean", "acc_std"):
+        assert len(meta[key]) == 2 and all(map(math.isfinite, meta[key])), key
+    # 0.03 s from rest: about g t per frame of 0.01 s, a few mm; not the std of 1 for none
+    assert 1e-4 < min(meta["vel_std"]) and max(meta["vel_std"]) < 1e-2
+
+
 CHECKS = {
     "dam_break": check_dam_break,
     "tank_at_rest": check_tank_at_rest,
@@ -70,6 +101,7 @@ CHECKS = {
     "moving_wall": check_moving_wall,
     "sweep": check_sweep,
     "probe": check_probe,
+    "dataset": check_dataset,
 }
 
 
