@@ -10,7 +10,10 @@
 //! stopped counting the driving body force as gravity; every delta_sph run changed when its
 //! density update became symplectic (the rate summed with the new velocities) and its default
 //! diffusion 0.1; the delta_sph runs with Adami walls changed when the density diffusion began
-//! to run over fluid-wall pairs (walls whose density mirrors the fluid's). They are not a statement that the results are right (the
+//! to run over fluid-wall pairs (walls whose density mirrors the fluid's); the dfsph runs with
+//! the quintic spline (the seed-mass one included, which until then still equalled the
+//! pre-restructuring digest) changed when DFSPH's density solve began to stop on the mean
+//! compression instead of its excess over rho0 (1 + tol) or a stall. They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -310,10 +313,10 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/wendland_c2/summation", "f32", 0x624c35212adc3ad1),
     ("dfsph/wendland_c2/adami", "f64", 0x393b46fe7b27a17e),
     ("dfsph/wendland_c2/adami", "f32", 0x9f62fefe46b149bc),
-    ("dfsph/quintic_spline/summation", "f64", 0x8a7bc1c906833a1b),
-    ("dfsph/quintic_spline/summation", "f32", 0xe268349872e3f553),
-    ("dfsph/quintic_spline/adami", "f64", 0xdfbd345c45c7374c),
-    ("dfsph/quintic_spline/adami", "f32", 0x4ae31290ca2369cd),
+    ("dfsph/quintic_spline/summation", "f64", 0x9ac015306f47345d),
+    ("dfsph/quintic_spline/summation", "f32", 0x0c0983a3b01a039a),
+    ("dfsph/quintic_spline/adami", "f64", 0x8abeb6a17d1919f3),
+    ("dfsph/quintic_spline/adami", "f32", 0xbb1674d9a58286d0),
     ("wcsph/adaptive", "f64", 0xd18fc6d89a0e3b41),
     ("wcsph/adaptive", "f32", 0xe1089fc2f44dc5b5),
     ("delta_sph/adaptive", "f64", 0x815ecdd49c486eae),
@@ -355,7 +358,7 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("wcsph/divergence", "f64", 0x3530d83b0c702f9d),
     ("wcsph/divergence", "f32", 0x1ceff82ddaeaadf8),
     // the digests recorded before the restructuring for these runs, which the seed's mass
-    // must reproduce
+    // reproduced (the dfsph pair re-recorded since, with DFSPH's new stopping rule)
     (
         "seed-mass/wcsph/cubic_spline/summation",
         "f64",
@@ -369,12 +372,12 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f64",
-        0x1b54f60009dee103,
+        0xd673a4ddc430e369,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f32",
-        0xa2d7c9e72f244a8e,
+        0xd294381b2af26bc6,
     ),
 ];
 

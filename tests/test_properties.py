@@ -339,12 +339,14 @@ def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis, 
     w = _run(fluid, vel, walls, steps=40, **method)
     x, v, n = w.positions, w.velocities, len(right)
     # Mirrored pairs see mirrored sums in another order: round-off (1e-16) grows over 40
-    # steps to about 1e-12 in x and 1e-7 in v (measured), far below any real asymmetry.
-    np.testing.assert_allclose(x[n : 2 * n], x[:n] * mirror, atol=1e-9)
+    # steps (DFSPH's iterated solves amplify it most, to about 1e-9 in x); the bounds, 1e-8 in
+    # x (2e-8 dx) and 1e-5 in v, are still orders below any real asymmetry, which moves a
+    # particle by a share of g dt^2 = 2.5e-6 per step.
+    np.testing.assert_allclose(x[n : 2 * n], x[:n] * mirror, atol=1e-8)
     np.testing.assert_allclose(v[n : 2 * n], v[:n] * mirror, atol=1e-5)
     np.testing.assert_allclose(w.densities[n : 2 * n], w.densities[:n], rtol=1e-7)
     if on_axis:
-        np.testing.assert_allclose(x[2 * n :, 0], 0.0, atol=1e-9)
+        np.testing.assert_allclose(x[2 * n :, 0], 0.0, atol=1e-8)
 
 
 #: The smallest piece of a parallel pass (src/particles.rs MIN_LEN: neighbour, density and

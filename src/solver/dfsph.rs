@@ -22,6 +22,15 @@
 //! exact for
 //! particle i when its neighbours' stiffness is held fixed (Bender & Koschier 2017, eq. 8-10).
 //! Only compression is corrected (kappa >= 0), so free surfaces need no special treatment.
+//! Each particle is corrected to rho0 (1 + density_tolerance), not below, and the density
+//! solve iterates until the mean compression of the prediction, mean max(rho*_i - rho0, 0) /
+//! rho0, is within density_tolerance (what solver_stats reports): a sheared lattice's
+//! summation density scatters by about 0.1 % with no compression at all, which pressure
+//! should not fight, while the mean is what the tolerance promises. (It used to stop on the
+//! mean excess over rho0 (1 + tol), or when an iteration gained under 1 %: measured, that left
+//! 0.17 % mean compression in the seed's dam break, the validation tank 33-39 % off its
+//! hydrostatic pressure, and the dam break at 30 particles per width left its tank; now 2.5 %
+//! and 2.9 % at 20 and 10 rows, and the dam break runs, at 2.5 to 4 times the iterations.)
 //! The density solve starts from half the previous step's pressure (warm start, Bender &
 //! Koschier 2017; the half as in their implementation, measured here: the full pressure
 //! over-corrects and oscillates): a resting column then keeps most of its hydrostatic pressure
@@ -239,7 +248,6 @@ impl<T: Real> Dfsph<T> {
                 &mut *ph.acc,
             );
         }
-        let mut last_err = f64::INFINITY;
         loop {
             density_rate(
                 ph.kernel,
@@ -252,25 +260,20 @@ impl<T: Real> Dfsph<T> {
                 bview,
                 &mut st.rate,
             );
-            let err = density_stiffness(
+            // what is reported, what the solve iterates on and what "converged" means: the
+            // mean compression of the predicted density against rho0 itself, not the excess
+            // over the target rho0 (1 + tol) that each particle is corrected to (stopping on
+            // that excess, with a stop when an iteration gained under 1 %, left 0.17 % mean
+            // compression against the tolerance of 0.1 % in the seed's dam break, and 92 % of
+            // its steps were reported converged)
+            stats.density_error = density_stiffness(
                 rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
             );
-            // what is reported, and what "converged" means: the mean compression of the
-            // predicted density against rho0 itself, max(rho*_i - rho0, 0) / rho0, not the
-            // excess over the target rho0 (1 + tol) that the iterations correct
-            let (rho, rate) = (&f.rho, &st.rate);
-            stats.density_error =
-                mean_relative(n, rho0, |i| (rho[i] + dt * rate[i] - rho0).max(T::ZERO));
-            // stagnation: an error the pressure cannot remove (the summation density of a
-            // sheared lattice varies by ~0.1 % with no compression at all) would otherwise
-            // build pressure for max_iterations and wreck the flow
-            let stalled = err > 0.99 * last_err;
-            last_err = err;
             // at least MIN_DENSITY_ITERATIONS (Bender & Koschier 2017, Algorithm 3): with none
             // whenever the mean error is under the tolerance, a resting column gets no
             // pressure for a few steps, sinks, and is kicked up again (measured)
             let min_done = stats.density_iterations >= MIN_DENSITY_ITERATIONS;
-            let stop = min_done && (err <= tol || stalled) || stats.density_iterations >= max_it;
+            let stop = min_done && stats.density_error <= tol || stats.density_iterations >= max_it;
             if stop {
                 stats.converged &= stats.density_error <= tol;
                 // the correction just computed is not applied: take it back out of pr
@@ -439,7 +442,8 @@ pub fn divergence_stiffness<T: Real>(
 /// rho*_i = rho_i + dt rate_i exceeds `target` is corrected back to it,
 /// k_i = (rho*_i - target) / dt^2 alpha_i / rho_i (only compression is corrected), written to
 /// `k` and added to `total` (the pressure this step applies, which warm-starts the next one).
-/// Returns the mean of max(rho*_i - target, 0) / rho0 before this correction.
+/// Returns the mean compression before this correction, the mean of max(rho*_i - rho0, 0) /
+/// rho0 (against rho0, not the target).
 #[allow(clippy::too_many_arguments)]
 pub fn density_stiffness<T: Real>(
     rho0: T,
@@ -451,17 +455,19 @@ pub fn density_stiffness<T: Real>(
     k: &mut [T],
     total: &mut [T],
 ) -> f64 {
-    let err_of = |i: usize| (rho[i] + dt * rate[i] - target).max(T::ZERO);
+    let excess = |i: usize| (rho[i] + dt * rate[i] - target).max(T::ZERO);
     let inv_dt2 = T::ONE / (dt * dt);
     k.par_iter_mut()
         .zip(total.par_iter_mut())
         .enumerate()
         .with_min_len(4 * MIN_LEN)
         .for_each(|(i, (ki, ti))| {
-            *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i];
+            *ki = excess(i) * inv_dt2 * alpha[i] / rho[i];
             *ti += *ki;
         });
-    mean_relative(rho.len(), rho0, err_of)
+    mean_relative(rho.len(), rho0, |i| {
+        (rho[i] + dt * rate[i] - rho0).max(T::ZERO)
+    })
 }
 
 /// mean_i err(i) / rho0 over n particles, summed in fixed-size chunks (deterministic).
