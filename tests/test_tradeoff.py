@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+import sloshy
 from sloshy import cli, tradeoff
 from sloshy.validation import cases
 
@@ -55,6 +56,23 @@ def test_a_sweep_resumes_where_it_stopped(tmp_path, monkeypatch):
     assert rows[1]["error"] == pytest.approx(rows[0]["error"], rel=1e-3)
     tradeoff.run(tmp_path, fresh=True, resolutions=["coarse"], progress=None, **SMALL)
     assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 2
+
+
+def test_the_cache_is_keyed_by_the_build(tmp_path, monkeypatch):
+    """A row of another build of the core (another SHA-256 of the compiled module) is not
+    reused, and leaves the cache when a sweep starts."""
+    rows = tradeoff.run(tmp_path, resolutions=["coarse"], progress=None, **SMALL)
+    assert json.loads(rows[0]["key"])[-1] == tradeoff.build()
+    assert tradeoff.build().startswith(sloshy.__version__ + "+")
+    monkeypatch.setattr(tradeoff, "build", lambda: "0.0.0+another")
+    calls = []
+    real = tradeoff.run_one
+    monkeypatch.setattr(tradeoff, "run_one", lambda *a: calls.append(a) or real(*a))
+    tradeoff.run(tmp_path, resolutions=["coarse"], progress=None, **SMALL)
+    assert len(calls) == 2  # both runs again, none read from the cache
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 2
+    assert all(json.loads(json.loads(line)["key"])[-1] == "0.0.0+another" for line in lines)
 
 
 def test_pareto_front_and_advice():

@@ -226,7 +226,14 @@ def run(
     cache = out / "results.jsonl"
     if fresh and cache.exists():
         cache.unlink()
-    done = {r["key"]: r for r in load(out)}
+    cached = load(out)
+    this_build = [r for r in cached if json.loads(r["key"])[-1:] == [build()]]
+    if len(this_build) < len(cached):
+        # rows of another build are not reused: keep the cache to this build's
+        tmp = cache.with_name(cache.name + ".tmp")
+        tmp.write_text("".join(json.dumps(r, default=float) + "\n" for r in this_build))
+        tmp.replace(cache)
+    done = {r["key"]: r for r in this_build}
     todo = grid(cases, settings, resolutions)
     (out / "machine.json").write_text(json.dumps(machine(), indent=2) + "\n")
     rows = []
