@@ -264,8 +264,8 @@ impl<T: Real> Dfsph<T> {
             // mean compression of the predicted density against rho0 itself, not the excess
             // over the target rho0 (1 + tol) that each particle is corrected to (stopping on
             // that excess, with a stop when an iteration gained under 1 %, left 0.17 % mean
-            // compression against the tolerance of 0.1 % in the seed's dam break, and 92 % of
-            // its steps were reported converged)
+            // compression against the tolerance of 0.1 % in the seed's dam break over 2 s: 8 %
+            // of its steps met the tolerance; now 0.095 % and 99.5 %)
             stats.density_error = density_stiffness(
                 rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
             );
