@@ -200,7 +200,8 @@ def hydrostatic_tank(
 TANK_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
     ("wcsph", None, None): (
         "wcsph's summation density scatters particle pressures at this sound speed (at "
-        "c0 = 980 a relative density error of 1e-5 is 7 % of a 16 m column's pressure): "
+        "c0 = 980 m/s a relative density error of 1e-5 is 9.6 kPa, 12 % of an 8 m column's "
+        "pressure): "
         "measured, 10 to 47 % RMS off rho0 g (H - y) within 5 s with summation walls, and with "
         "Adami walls the kinetic energy grows from 5e-4 to 1.6e-2 m g H per particle; use "
         'solver="delta_sph" (the scene\'s default)'
