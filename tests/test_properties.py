@@ -368,10 +368,12 @@ def test_thread_count_gives_bitwise_equal_results(method, precision):
     assert THREAD_NX * THREAD_NY > 3 * max(CHUNKS.values())
     rng = np.random.default_rng(7)
     fluid, vel, walls = _scene(rng, THREAD_NX, THREAD_NY, 0.3)
-    a = _run(fluid, vel, walls, steps=STEPS, precision=precision, threads=1, **method)
+    # DFSPH's steps are tens of passes each (its solves' iterations): 4 of them split as much
+    steps = 4 if method["solver"] == "dfsph" else STEPS
+    a = _run(fluid, vel, walls, steps=steps, precision=precision, threads=1, **method)
     b = _run(fluid, vel, walls, steps=0, precision=precision, threads=3, **method)
     workers = []
-    for _ in range(STEPS):
+    for _ in range(steps):
         b.step()
         workers.append(b.force_pass_threads)
     assert a.force_pass_threads == 1
