@@ -272,23 +272,42 @@ fn forces_impl<
         if let Some(b) = boundary.filter(|b| b.near(xi)) {
             let fv_fluid = s.fv;
             s.fv = T::V::ZERO;
-            for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-                let n = Neighbor {
-                    pr: b.pr[k],
-                    rho: b.rho[k],
-                    v: b.v[k],
-                    v_real: b.vel[k],
-                };
-                if CONT && b.mirrored {
+            let wall = |k: usize| Neighbor {
+                pr: b.pr[k],
+                rho: b.rho[k],
+                v: b.v[k],
+                v_real: b.vel[k],
+            };
+            // the density diffusion over wall pairs is chosen once per particle, not per pair
+            if CONT && b.mirrored {
+                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
                     pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
-                        kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                        kernel,
+                        &c,
+                        xij,
+                        r2,
+                        pr_i,
+                        rho_i,
+                        vi,
+                        wall(k),
+                        &mut s,
                     );
-                } else {
+                });
+            } else {
+                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
                     pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
-                        kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
+                        kernel,
+                        &c,
+                        xij,
+                        r2,
+                        pr_i,
+                        rho_i,
+                        vi,
+                        wall(k),
+                        &mut s,
                     );
-                }
-            });
+                });
+            }
             s.fv = if b.viscous { fv_fluid + s.fv } else { fv_fluid };
         }
         let mut a = c.gravity;
