@@ -122,7 +122,27 @@ pub struct CellGrid<T: Real> {
     /// After [`CellGrid::mark_blocks`]: one bit per cell of the box, set where the 3 x 3 block
     /// around the cell holds a point (empty: not computed).
     block_bits: Vec<u64>,
+    /// The strips of cell rows of the half-shell passes (see [`Strip`]).
+    strips: Vec<Strip>,
 }
+
+/// A band of whole cell rows, one task of a half-shell pass ([`crate::neighbors::for_each_strip`]):
+/// its points are the sorted slots `start..end`, and its first row ends at `first_row_end`.
+/// Strips hold at least [`STRIP_LEN`] points (the last may hold fewer) and depend only on the
+/// point set, never on the thread count.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Strip {
+    /// Cell rows `rows.0..rows.1`.
+    pub rows: (usize, usize),
+    pub start: usize,
+    pub end: usize,
+    pub first_row_end: usize,
+}
+
+/// Points per strip of the half-shell passes: large enough that a strip's task outweighs its
+/// dispatch, small enough that the seed's 1,024-particle scene gives each of two threads work
+/// in both colours.
+pub const STRIP_LEN: usize = 256;
 
 impl<T: Real> CellGrid<T> {
     /// An empty grid for neighbour queries of radius `radius` (> 0, length unit), dense while
@@ -154,6 +174,7 @@ impl<T: Real> CellGrid<T> {
             keys: Vec::new(),
             keys64: Vec::new(),
             block_bits: Vec::new(),
+            strips: Vec::new(),
         }
     }
 
@@ -225,6 +246,7 @@ impl<T: Real> CellGrid<T> {
             self.sparse = false;
             self.cell_start.clear();
             self.cell_start.push(0);
+            self.strips.clear();
             return;
         }
         self.fit_region(points);
@@ -240,6 +262,148 @@ impl<T: Real> CellGrid<T> {
             self.build_sparse(points, by_position);
         } else {
             self.build_dense(points, by_position);
+        }
+        self.cut_strips();
+    }
+
+    /// The sorted slot where cell row `row` begins (`len()` past the last row).
+    fn row_start(&self, row: usize) -> usize {
+        if row >= self.ny {
+            return self.len();
+        }
+        let k = if self.sparse {
+            self.occupied.partition_point(|&k| k < sparse_key(0, row))
+        } else {
+            row * self.nx
+        };
+        self.cell_start[k] as usize
+    }
+
+    /// Cuts the rows into strips of at least [`STRIP_LEN`] points. With a periodic y axis the
+    /// last strip's row above is row 0, so the count is made even (or one), which keeps the two
+    /// colours of [`crate::neighbors::for_each_strip`] apart across the seam.
+    fn cut_strips(&mut self) {
+        let mut strips = std::mem::take(&mut self.strips);
+        strips.clear();
+        // the next row holding a point, from `row` on (a sparse grid may span 2^31 rows)
+        let next_row = |row: usize| -> usize {
+            if !self.sparse {
+                return row;
+            }
+            let k = self.occupied.partition_point(|&k| k < sparse_key(0, row));
+            self.occupied
+                .get(k)
+                .map_or(self.ny, |&k| (k >> 32) as usize)
+        };
+        let mut row = 0;
+        while row < self.ny {
+            let start = self.row_start(row);
+            let first_row_end = self.row_start(row + 1);
+            let mut end_row = next_row(row + 1);
+            while end_row < self.ny && self.row_start(end_row) - start < STRIP_LEN {
+                end_row = next_row(end_row + 1);
+            }
+            strips.push(Strip {
+                rows: (row, end_row),
+                start,
+                end: self.row_start(end_row),
+                first_row_end,
+            });
+            row = end_row;
+        }
+        // a short last strip joins the one before it
+        let merge = |strips: &mut Vec<Strip>| {
+            let last = strips.pop().expect("two strips");
+            let prev = strips.last_mut().expect("two strips");
+            prev.rows.1 = last.rows.1;
+            prev.end = last.end;
+        };
+        if strips.len() > 1
+            && strips[strips.len() - 1].end - strips[strips.len() - 1].start < STRIP_LEN
+        {
+            merge(&mut strips);
+        }
+        if self.periodic[1].is_some() && strips.len() > 1 && strips.len() % 2 == 1 {
+            merge(&mut strips);
+        }
+        self.strips = strips;
+    }
+
+    /// The strips of the last build (see [`Strip`]).
+    pub fn strips(&self) -> &[Strip] {
+        &self.strips
+    }
+
+    /// True when the y axis is periodic.
+    pub fn periodic_y(&self) -> bool {
+        self.periodic[1].is_some()
+    }
+
+    /// Calls `f(cx, cy, slots)` for every non-empty cell of cell rows `rows`, in slot order.
+    #[inline]
+    pub fn for_each_cell(
+        &self,
+        rows: (usize, usize),
+        mut f: impl FnMut(usize, usize, Range<usize>),
+    ) {
+        if self.sparse {
+            let a = self
+                .occupied
+                .partition_point(|&k| k < sparse_key(0, rows.0));
+            let b = self
+                .occupied
+                .partition_point(|&k| k < sparse_key(0, rows.1));
+            for k in a..b {
+                let key = self.occupied[k];
+                let (s, e) = (self.cell_start[k] as usize, self.cell_start[k + 1] as usize);
+                f((key & 0xffff_ffff) as usize, (key >> 32) as usize, s..e);
+            }
+            return;
+        }
+        for cy in rows.0..rows.1 {
+            let base = cy * self.nx;
+            for cx in 0..self.nx {
+                let (s, e) = (
+                    self.cell_start[base + cx] as usize,
+                    self.cell_start[base + cx + 1] as usize,
+                );
+                if s < e {
+                    f(cx, cy, s..e);
+                }
+            }
+        }
+    }
+
+    /// The upper half of the 3 x 3 block around point `p` of sorted slot `slot` in cell
+    /// (`cx`, `cy`): calls `f(start, end, image)` for the slots after `slot` in its own row of
+    /// the block and for the whole row above (across the seam when y is periodic), `image` as
+    /// in [`CellGrid::for_each_block_range`]. Over all points of the grid, every pair within the
+    /// radius is visited exactly once, from the point of the lower row, or of the lower slot in
+    /// one row: the half shell.
+    #[inline(always)]
+    pub fn for_each_upper_range<const PERIODIC: bool>(
+        &self,
+        p: T::V,
+        (cx, cy): (usize, usize),
+        slot: usize,
+        mut f: impl FnMut(usize, usize, T::V),
+    ) {
+        if PERIODIC {
+            self.for_each_periodic_rows(p, cx, cy, 0, Some(slot), f);
+            return;
+        }
+        let x0 = cx.saturating_sub(1);
+        let x1 = (cx + 1).min(self.nx - 1);
+        let (s, e) = self.row_range(cy, x0, x1);
+        let s = s.max(slot + 1);
+        if s < e {
+            f(s, e, p);
+        }
+        if cy + 1 < self.ny {
+            let (s, e) = self.row_range(cy + 1, x0, x1);
+            if s < e {
+                f(s, e, p);
+            }
         }
     }
 
@@ -430,7 +594,7 @@ impl<T: Real> CellGrid<T> {
         }
         let (cx, cy) = self.cell_coords(p);
         if PERIODIC {
-            self.for_each_periodic_range(p, cx, cy, f);
+            self.for_each_periodic_rows(p, cx, cy, -1, None, f);
             return;
         }
         debug_assert!(!self.is_periodic());
@@ -446,31 +610,42 @@ impl<T: Real> CellGrid<T> {
         }
     }
 
-    /// `d` wrapped to the minimum image along the periodic axes (unchanged otherwise).
+    /// The minimum-image difference `xi - xj` across the periodic axes (plain otherwise), formed
+    /// as the cell query forms it (`image - xj`, the image of `xi` shifted by the period), so
+    /// that a pair read from a list gives the bits the cell iteration gives.
     #[inline(always)]
-    pub fn min_image(&self, d: T::V) -> T::V {
+    pub fn min_image_diff(&self, xi: T::V, xj: T::V) -> T::V {
         if !self.is_periodic() {
-            return d;
+            return xi - xj;
         }
-        let wrap = |v: f64, axis: usize| match self.periodic[axis] {
-            Some((_, period)) if v > 0.5 * period => v - period,
-            Some((_, period)) if v < -0.5 * period => v + period,
-            _ => v,
+        let shift = |axis: usize, d: f64| match self.periodic[axis] {
+            Some((_, period)) if d > 0.5 * period => -period,
+            Some((_, period)) if d < -0.5 * period => period,
+            _ => 0.0,
         };
-        T::V::new(
-            T::from_f64(wrap(d.x().to_f64(), 0)),
-            T::from_f64(wrap(d.y().to_f64(), 1)),
-        )
+        let (a, b) = (
+            [xi.x().to_f64(), xi.y().to_f64()],
+            [xj.x().to_f64(), xj.y().to_f64()],
+        );
+        let (sx, sy) = (shift(0, a[0] - b[0]), shift(1, a[1] - b[1]));
+        if sx == 0.0 && sy == 0.0 {
+            return xi - xj;
+        }
+        T::V::new(T::from_f64(a[0] + sx), T::from_f64(a[1] + sy)) - xj
     }
 
-    /// The periodic case of [`CellGrid::for_each_block_range`], kept out of line so that the
-    /// common non-periodic query stays small where it is inlined.
+    /// The periodic case of [`CellGrid::for_each_block_range`] (rows `dy0..=1` of the block)
+    /// and of [`CellGrid::for_each_upper_range`] (rows 0 and 1, the own row clipped to the slots
+    /// after `after`), kept out of line so that the common non-periodic query stays small where
+    /// it is inlined.
     #[inline(never)]
-    fn for_each_periodic_range(
+    fn for_each_periodic_rows(
         &self,
         p: T::V,
         cx: usize,
         cy: usize,
+        dy0: i64,
+        after: Option<usize>,
         mut f: impl FnMut(usize, usize, T::V),
     ) {
         let shift = |axis: usize, raw: i64, n: usize| -> f64 {
@@ -490,14 +665,20 @@ impl<T: Real> CellGrid<T> {
                 )
             }
         };
-        for dy in -1i64..=1 {
+        for dy in dy0..=1 {
             let Some(row) = neighbour_index(cy, dy, self.ny, self.periodic[1].is_some()) else {
                 continue;
             };
             let sy = shift(1, cy as i64 + dy, self.ny);
+            // the own row of a half shell: only the slots after `after`
+            let floor = match after {
+                Some(a) if dy == 0 => a + 1,
+                _ => 0,
+            };
             if self.periodic[0].is_none() {
                 let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(self.nx - 1));
                 let (s, e) = self.row_range(row, x0, x1);
+                let s = s.max(floor);
                 if s < e {
                     f(s, e, image(0.0, sy));
                 }
@@ -508,6 +689,7 @@ impl<T: Real> CellGrid<T> {
             let n = self.nx as i64;
             let mut run = |a: i64, b: i64, sx: f64| {
                 let (s, e) = self.row_range(row, a as usize, b as usize);
+                let s = s.max(floor);
                 if s < e {
                     f(s, e, image(sx, sy));
                 }
@@ -813,7 +995,7 @@ mod tests {
                         let d = img - pts[j];
                         if d.length_squared() < r * r {
                             assert!((d - image(pts[i] - pts[j])).length() < 1e-12);
-                            assert!((g.min_image(pts[i] - pts[j]) - d).length() < 1e-12);
+                            assert_eq!(g.min_image_diff(pts[i], pts[j]), d);
                             got.push(j);
                         }
                     }

@@ -1,8 +1,9 @@
 //! Neighbour lists: each particle's neighbours recorded by one pass and read by the next.
 
 /// Fluid neighbour lists, recorded by the density pass and read by the force pass: for slot
-/// i, the slots j != i (r_ij > 0) within the support, in the order cell iteration visits them,
-/// so forces from lists are bitwise equal to forces from cells. Fixed capacity `stride` per
+/// i, the slots j of its upper half shell (see [`crate::neighbors::for_each_strip`]) with
+/// 0 < r_ij < support, in the order cell iteration visits them, so forces from lists are
+/// bitwise equal to forces from cells; each pair is listed once. Fixed capacity `stride` per
 /// particle; a particle with more neighbours is marked overflowed and iterates cells.
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {

@@ -1,11 +1,14 @@
 //! How neighbours are found: the cell grid ([`CellGrid`]), the fixed-radius query over it
 //! ([`for_each_neighbor`]) and neighbour lists recorded by one pass for the next
-//! ([`NeighborLists`]). No other module knows how neighbours are found.
+//! ([`NeighborLists`]), and the half-shell passes over strips of cell rows
+//! ([`for_each_strip`]). No other module knows how neighbours are found.
 
 mod grid;
 mod lists;
 mod query;
+mod strips;
 
-pub use grid::CellGrid;
+pub use grid::{CellGrid, Strip, STRIP_LEN};
 pub use lists::{NeighborLists, OVERFLOW};
 pub use query::{for_each_neighbor, for_each_neighbor_any};
+pub use strips::{for_each_strip, Colour, Rows, Slab, Sum, Window};

@@ -9,11 +9,10 @@
 
 use super::continuity::Diffusion;
 use crate::kernel::{Kernel, SmoothingKernel};
-use crate::neighbors::{for_each_neighbor, NeighborLists};
+use crate::neighbors::{for_each_neighbor, for_each_strip, Colour, NeighborLists, Sum, Window};
 use crate::params::ViscosityForm;
-use crate::particles::{FluidView, WallView, MIN_LEN};
+use crate::particles::{FluidView, WallView};
 use crate::real::{Real, Vector};
-use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What the force pass computes besides the body force and viscosity.
@@ -148,6 +147,18 @@ type ForceViews<'a, T> = (
     Option<&'a NeighborLists>,
 );
 
+/// What the force pass writes: accelerations, and density rates with the continuity equation.
+type Out<'a, T> = Window<(Sum<'a, <T as Real>::V>, Option<Sum<'a, T>>)>;
+
+/// The terms a fluid pair (i, j) adds: acceleration and density rate, to i and to j.
+#[derive(Clone, Copy)]
+struct PairTerms<T: Real> {
+    acc_i: T::V,
+    acc_j: T::V,
+    drho_i: T,
+    drho_j: T,
+}
+
 #[allow(clippy::too_many_arguments)]
 fn forces_impl<
     T: Real,
@@ -165,8 +176,9 @@ fn forces_impl<
     drho: &mut [T],
     threads: Option<&AtomicU64>,
 ) {
-    // pair (i, j): one square root, one kernel derivative, one division per term kind.
-    // Coincident particles (r = 0) exert no force on each other.
+    // a wall pair (i, b): the terms for i only (walls do not move by forces), one square
+    // root, one kernel derivative, one division per term kind. Coincident particles (r = 0)
+    // exert no force on each other.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn pair<
@@ -217,61 +229,122 @@ fn forces_impl<
             }
         }
     }
-    let body = |i: usize| -> (T::V, T) {
-        let (xi, vi, rho_i, pr_i) = (fluid.x[i], fluid.v[i], fluid.rho[i], fluid.pr[i]);
-        let mut s = Sums {
-            fp: T::V::ZERO,
-            fv: T::V::ZERO,
-            div: T::ZERO,
-            diff: T::ZERO,
+    // a fluid pair (i, j), evaluated once for both: the pressure and the symmetric viscous
+    // terms are antisymmetric (j gets minus i's), the continuity term symmetric; the seed's
+    // viscous form and the diffusion divide by the other particle's density, once per side.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn fluid_pair<
+        T: Real,
+        K: Kernel,
+        const VISCOUS: bool,
+        const SYMMETRIC: bool,
+        const PRESSURE: bool,
+        const CONT: bool,
+    >(
+        kernel: &SmoothingKernel<T, K>,
+        c: &Constants<T>,
+        xij: T::V,
+        r2: T,
+        (pr_i, rho_i, vi): (T, T, T::V),
+        (pr_j, rho_j, vj): (T, T, T::V),
+    ) -> PairTerms<T> {
+        let mut t = PairTerms {
+            acc_i: T::V::ZERO,
+            acc_j: T::V::ZERO,
+            drho_i: T::ZERO,
+            drho_j: T::ZERO,
         };
-        let fluid_pair = |xij: T::V, r2: T, j: usize, s: &mut Sums<T>| {
-            let n = Neighbor {
-                pr: fluid.pr[j],
-                rho: fluid.rho[j],
-                v: fluid.v[j],
-                v_real: fluid.v[j],
-            };
-            pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
-                kernel, &c, xij, r2, pr_i, rho_i, vi, n, s,
+        if r2 <= T::ZERO {
+            return t;
+        }
+        let r = r2.sqrt();
+        let dw = kernel.dw_dr(r);
+        let vij = vi - vj;
+        let dw_r = if VISCOUS {
+            if SYMMETRIC {
+                let d = T::from_f64(0.5) * (rho_i + rho_j) * (r2 + c.eps);
+                let inv = T::ONE / (r * d); // one division for both terms
+                let fv = vij * (c.visc_scale * r2 * dw * inv);
+                t.acc_i += fv;
+                t.acc_j -= fv;
+                dw * d * inv
+            } else {
+                let dw_r = dw / r;
+                let q = c.visc_scale * r2 * dw_r / (r2 + c.eps);
+                t.acc_i += vij * (q / rho_j);
+                t.acc_j -= vij * (q / rho_i);
+                dw_r
+            }
+        } else {
+            dw / r
+        };
+        if PRESSURE {
+            let fp = xij * (-c.mass * (pr_i + pr_j) * dw_r);
+            t.acc_i += fp;
+            t.acc_j -= fp;
+        }
+        if CONT {
+            let div = c.mass * dw_r * vij.dot(xij);
+            let psi = rho_i - rho_j - c.diffusion.hydrostatic.dot(xij);
+            let q = c.diffusion.scale * psi * r2 * dw_r / (r2 + c.eps);
+            t.drho_i = div + q / rho_j;
+            t.drho_j = div - q / rho_i;
+        }
+        t
+    }
+    // particle i: gravity, its walls, and its upper half shell, each pair's terms added to i
+    // and to j
+    let visit = |i: usize, cell: (usize, usize), w: &mut Out<'_, T>| {
+        let (xi, vi, rho_i, pr_i) = (fluid.x[i], fluid.v[i], fluid.rho[i], fluid.pr[i]);
+        let own = (pr_i, rho_i, vi);
+        let mut a = c.gravity;
+        let mut d = T::ZERO;
+        let mut add = |j: usize, xij: T::V, r2: T, w: &mut Out<'_, T>| {
+            let t = fluid_pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT>(
+                kernel,
+                &c,
+                xij,
+                r2,
+                own,
+                (fluid.pr[j], fluid.rho[j], fluid.v[j]),
             );
+            a += t.acc_i;
+            let (aj, dj) = w.at(j);
+            *aj += t.acc_j;
+            if let Some(dj) = dj {
+                d += t.drho_i;
+                *dj += t.drho_j;
+            }
         };
         match lists.and_then(|l| l.of(i)) {
-            // the recorded neighbours, in the order cell iteration would visit them
+            // the recorded half shell, in the order cell iteration would visit it
             Some(list) => {
                 for &j in list {
                     let j = j as usize;
-                    let xij = fluid.grid.min_image(xi - fluid.x[j]);
-                    fluid_pair(xij, xij.length_squared(), j, &mut s);
+                    let xij = fluid.grid.min_image_diff(xi, fluid.x[j]);
+                    add(j, xij, xij.length_squared(), w);
                 }
             }
-            // a row of candidates as zipped slices: one bounds check per row, none per pair
-            None => fluid.grid.for_each_block_range::<P>(xi, |st, e, image| {
-                let row = fluid.x[st..e]
-                    .iter()
-                    .zip(&fluid.pr[st..e])
-                    .zip(&fluid.rho[st..e])
-                    .zip(&fluid.v[st..e]);
-                for (((&xj, &pr), &rho), &v) in row {
-                    let xij = image - xj;
-                    let r2 = xij.length_squared();
-                    if r2 < c.r2max {
-                        let n = Neighbor {
-                            pr,
-                            rho,
-                            v,
-                            v_real: v,
-                        };
-                        pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
-                            kernel, &c, xij, r2, pr_i, rho_i, vi, n, &mut s,
-                        );
+            None => fluid
+                .grid
+                .for_each_upper_range::<P>(xi, cell, i, |st, e, image| {
+                    for (k, &xj) in fluid.x[st..e].iter().enumerate() {
+                        let xij = image - xj;
+                        let r2 = xij.length_squared();
+                        if r2 < c.r2max {
+                            add(st + k, xij, r2, w);
+                        }
                     }
-                }
-            }),
+                }),
         }
         if let Some(b) = boundary.filter(|b| b.near(xi)) {
-            let fv_fluid = s.fv;
-            s.fv = T::V::ZERO;
+            let mut s = Sums {
+                fp: T::V::ZERO,
+                fv: T::V::ZERO,
+                div: T::ZERO,
+                diff: T::ZERO,
+            };
             let wall = |k: usize| Neighbor {
                 pr: b.pr[k],
                 rho: b.rho[k],
@@ -308,33 +381,32 @@ fn forces_impl<
                     );
                 });
             }
-            s.fv = if b.viscous { fv_fluid + s.fv } else { fv_fluid };
+            if PRESSURE {
+                a += s.fp * (-c.mass);
+            }
+            if VISCOUS && b.viscous {
+                a += s.fv * c.visc_scale;
+            }
+            if CONT {
+                d += c.mass * s.div + c.diffusion.scale * s.diff;
+            }
         }
-        let mut a = c.gravity;
-        if PRESSURE {
-            a += s.fp * (-c.mass);
+        let (ai, di) = w.at(i);
+        *ai += a;
+        if let Some(di) = di {
+            *di += d;
         }
-        if VISCOUS {
-            a += s.fv * c.visc_scale;
-        }
-        let d = if CONT {
-            c.mass * s.div + c.diffusion.scale * s.diff
-        } else {
-            T::ZERO
-        };
-        (a, d)
     };
-    if CONT {
-        acc.par_iter_mut()
-            .zip(drho.par_iter_mut())
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .for_each_init(|| note_thread(threads), |_, (i, (a, d))| (*a, *d) = body(i));
-    } else {
-        acc.par_iter_mut()
-            .enumerate()
-            .with_min_len(MIN_LEN)
-            .for_each_init(|| note_thread(threads), |_, (i, a)| *a = body(i).0);
+    for colour in Colour::BOTH {
+        let out = (Sum(&mut *acc), CONT.then_some(Sum(&mut *drho)));
+        for_each_strip(fluid.grid, colour, out, &|strip, w| {
+            note_thread(threads);
+            fluid.grid.for_each_cell(strip.rows, |cx, cy, slots| {
+                for i in slots {
+                    visit(i, (cx, cy), w);
+                }
+            })
+        });
     }
 }
 

@@ -1,0 +1,305 @@
+//! The half-shell passes against direct O(N^2) sums of the same formulas (every pair from both
+//! sides, the gather the passes replace), on jittered blobs that span many strips, with and
+//! without periodic axes and in a sparse grid; and their bitwise independence of the thread
+//! count.
+
+use super::{density, forces, Diffusion, ForceMode};
+use crate::kernel::{CubicSpline, SmoothingKernel};
+use crate::neighbors::{CellGrid, NeighborLists};
+use crate::params::ViscosityForm;
+use crate::particles::FluidView;
+use crate::testutil::uniform;
+use glam::DVec2;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+const H: f64 = 0.65;
+const DX: f64 = 0.5;
+
+struct Blob {
+    x: Vec<DVec2>,
+    v: Vec<DVec2>,
+    rho: Vec<f64>,
+    pr: Vec<f64>,
+    grid: CellGrid<f64>,
+    /// Periods along x and y (None: open).
+    period: [Option<f64>; 2],
+}
+
+/// A jittered lattice of `nx` x `ny` points (with two coincident pairs and, with `outlier`, a
+/// far point that makes the grid sparse), random velocities, densities and p / rho^2.
+fn blob(nx: usize, ny: usize, period: [bool; 2], outlier: bool, seed: u64) -> Blob {
+    let mut s = seed;
+    let mut x = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            x.push(DVec2::new(
+                (i as f64 + 0.5 + uniform(&mut s, -0.3, 0.3)) * DX,
+                (j as f64 + 0.5 + uniform(&mut s, -0.3, 0.3)) * DX,
+            ));
+        }
+    }
+    x.push(x[7]);
+    x.push(x[nx * ny / 2]);
+    if outlier {
+        x.push(DVec2::new(1e5, -3e4));
+        x.push(DVec2::new(1e5 + 0.3, -3e4));
+    }
+    let n = x.len();
+    let v: Vec<DVec2> = (0..n)
+        .map(|_| DVec2::new(uniform(&mut s, -1.0, 1.0), uniform(&mut s, -1.0, 1.0)))
+        .collect();
+    let rho: Vec<f64> = (0..n).map(|_| uniform(&mut s, 950.0, 1050.0)).collect();
+    let pr: Vec<f64> = (0..n).map(|_| uniform(&mut s, 0.0, 2e-3)).collect();
+    let mut grid = CellGrid::new(2.0 * H);
+    let size = [nx as f64 * DX, ny as f64 * DX];
+    let mut p = [None, None];
+    for a in 0..2 {
+        if period[a] {
+            grid.set_periodic(a, 0.0, size[a]);
+            p[a] = Some(size[a]);
+        }
+    }
+    let id: Vec<u32> = (0..n as u32).collect();
+    grid.build(&x, &id);
+    let mut b = Blob {
+        x: vec![],
+        v: vec![],
+        rho: vec![],
+        pr: vec![],
+        grid,
+        period: p,
+    };
+    b.grid.permute(&x, &mut b.x);
+    b.grid.permute(&v, &mut b.v);
+    b.grid.permute(&rho, &mut b.rho);
+    b.grid.permute(&pr, &mut b.pr);
+    b
+}
+
+fn min_image(b: &Blob, mut d: DVec2) -> DVec2 {
+    for a in 0..2 {
+        if let Some(p) = b.period[a] {
+            d[a] -= p * (d[a] / p).round();
+        }
+    }
+    d
+}
+
+#[test]
+fn density_and_forces_equal_direct_sums() {
+    let k = SmoothingKernel::<f64, CubicSpline>::new(H);
+    let (mass, g, nu, eps) = (250.0, DVec2::new(0.0, -9.8), 0.08, 0.01 * H * H);
+    let diffusion = Diffusion {
+        scale: 2.0 * 0.1 * H * 50.0 * mass,
+        hydrostatic: DVec2::new(0.0, -1000.0 * 9.8 / 2500.0),
+    };
+    let cases = [
+        ([false, false], false),
+        ([true, false], false),
+        ([false, true], false),
+        ([true, true], false),
+        ([false, false], true),
+    ];
+    for (c, &(period, outlier)) in cases.iter().enumerate() {
+        let b = blob(40, 37, period, outlier, 17 + c as u64);
+        let n = b.x.len();
+        assert!(
+            b.grid.strips().len() >= 4,
+            "case {c}: the blob spans several strips"
+        );
+        let r2max = k.support_sq();
+        let pairs = |i: usize| -> Vec<(usize, DVec2)> {
+            (0..n)
+                .filter(|&j| j != i)
+                .map(|j| (j, min_image(&b, b.x[i] - b.x[j])))
+                .filter(|(_, d)| d.length_squared() < r2max)
+                .collect()
+        };
+        // density, with and without lists
+        let reference: Vec<f64> = (0..n)
+            .map(|i| mass * (k.w(0.0) + pairs(i).iter().map(|(_, d)| k.w(d.length())).sum::<f64>()))
+            .collect();
+        let mut rho = vec![0.0; n];
+        density(&k, mass, &b.x, &b.grid, None, &mut rho, None);
+        let mut lists = NeighborLists::default();
+        lists.resize(n, 40);
+        let mut rho_l = vec![0.0; n];
+        density(&k, mass, &b.x, &b.grid, None, &mut rho_l, Some(&mut lists));
+        assert_eq!(rho, rho_l, "case {c}: lists change the density");
+        // positive terms: the sums agree to (m + 4) u of the value (see the forces below)
+        for i in 0..n {
+            let m = pairs(i).len() as f64 + 1.0;
+            let tol = 4.0 * (m + 4.0) * f64::EPSILON / 2.0 * reference[i];
+            assert!((rho[i] - reference[i]).abs() <= tol, "case {c}, rho {i}");
+        }
+        // every pair once: the lists hold half of all pairs
+        let listed: usize = (0..n).map(|i| lists.of(i).map_or(0, |l| l.len())).sum();
+        let all: usize = (0..n)
+            .map(|i| pairs(i).iter().filter(|(_, d)| *d != DVec2::ZERO).count())
+            .sum();
+        assert_eq!(2 * listed, all, "case {c}");
+        // forces in each mode and viscosity form
+        let view = FluidView {
+            x: &b.x,
+            v: &b.v,
+            rho: &b.rho,
+            pr: &b.pr,
+            grid: &b.grid,
+        };
+        for (mode, form) in [
+            (ForceMode::Pressure, ViscosityForm::Symmetric),
+            (ForceMode::Pressure, ViscosityForm::Seed),
+            (ForceMode::Continuity(diffusion), ViscosityForm::Symmetric),
+            (ForceMode::NoPressure, ViscosityForm::Symmetric),
+        ] {
+            let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+            forces(
+                &k, mass, g, nu, form, mode, view, None, None, &mut acc, &mut drho, None,
+            );
+            let (mut acc_l, mut drho_l) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+            forces(
+                &k,
+                mass,
+                g,
+                nu,
+                form,
+                mode,
+                view,
+                None,
+                Some(&lists),
+                &mut acc_l,
+                &mut drho_l,
+                None,
+            );
+            assert_eq!(acc, acc_l, "case {c}: lists change the forces");
+            if matches!(mode, ForceMode::Continuity(_)) {
+                assert_eq!(drho, drho_l, "case {c}: lists change the density rate");
+            }
+            // recursive summation of m terms errs by at most (m - 1) u sum |t| (Higham 2002,
+            // eq. 4.4); the pass and the direct sum add the same terms in different orders, each
+            // term rounded a few u apart: 4 (m + 4) u sum |t| bounds the difference
+            let u = f64::EPSILON / 2.0;
+            for i in 0..n {
+                let (mut a, mut abs_a, mut d, mut abs_d, mut m) = (g, g.length(), 0.0, 0.0, 1.0);
+                for (j, xij) in pairs(i) {
+                    let r2 = xij.length_squared();
+                    if r2 == 0.0 {
+                        continue;
+                    }
+                    m += 1.0;
+                    let r = r2.sqrt();
+                    let dw_r = k.dw_dr(r) / r;
+                    let vij = b.v[i] - b.v[j];
+                    let rho_ij = match form {
+                        ViscosityForm::Symmetric => 0.5 * (b.rho[i] + b.rho[j]),
+                        ViscosityForm::Seed => b.rho[j],
+                    };
+                    let visc = vij * (2.0 * nu * mass * r2 * dw_r / (rho_ij * (r2 + eps)));
+                    a += visc;
+                    abs_a += visc.length();
+                    match mode {
+                        ForceMode::Pressure => {
+                            let fp = xij * (mass * (b.pr[i] + b.pr[j]) * dw_r);
+                            a -= fp;
+                            abs_a += fp.length();
+                        }
+                        ForceMode::Continuity(df) => {
+                            let psi = b.rho[i] - b.rho[j] - df.hydrostatic.dot(xij);
+                            let div = mass * dw_r * vij.dot(xij);
+                            let diff = df.scale * psi * r2 * dw_r / (b.rho[j] * (r2 + eps));
+                            d += div + diff;
+                            abs_d += div.abs() + diff.abs();
+                        }
+                        ForceMode::NoPressure => {}
+                    }
+                }
+                let bound = |abs: f64| 4.0 * (m + 4.0) * u * abs;
+                assert!(
+                    (acc[i] - a).length() <= bound(abs_a),
+                    "case {c} {mode:?} {form:?}: acc {i}: {} vs {a}",
+                    acc[i]
+                );
+                if matches!(mode, ForceMode::Continuity(_)) {
+                    assert!(
+                        (drho[i] - d).abs() <= bound(abs_d),
+                        "case {c}: drho {i}: {} vs {d}",
+                        drho[i]
+                    );
+                } else {
+                    assert!(drho.iter().all(|&d| d == 0.0), "drho untouched");
+                }
+            }
+        }
+    }
+}
+
+/// Bitwise the same on 1, 2, 3 and 16 threads, on a blob of 160 x 120 points (at least 40
+/// strips of at least 256 points): the work must split, and the test checks it did.
+#[test]
+fn half_shell_passes_are_bitwise_independent_of_threads() {
+    let k = SmoothingKernel::<f64, CubicSpline>::new(H);
+    let (mass, g, nu) = (250.0, DVec2::new(0.0, -9.8), 0.08);
+    let diffusion = Diffusion {
+        scale: 2.0 * 0.1 * H * 50.0 * mass,
+        hydrostatic: DVec2::new(0.0, -1000.0 * 9.8 / 2500.0),
+    };
+    for period in [[false, false], [true, true]] {
+        let b = blob(160, 120, period, false, 5);
+        let n = b.x.len();
+        assert!(b.grid.strips().len() >= 40);
+        let view = FluidView {
+            x: &b.x,
+            v: &b.v,
+            rho: &b.rho,
+            pr: &b.pr,
+            grid: &b.grid,
+        };
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let used = AtomicU64::new(0);
+            let mut rho = vec![0.0; n];
+            let mut out = Vec::new();
+            pool.install(|| {
+                density(&k, mass, &b.x, &b.grid, None, &mut rho, None);
+                for (mode, form) in [
+                    (ForceMode::Pressure, ViscosityForm::Symmetric),
+                    (ForceMode::Pressure, ViscosityForm::Seed),
+                    (ForceMode::Continuity(diffusion), ViscosityForm::Symmetric),
+                ] {
+                    let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+                    forces(
+                        &k,
+                        mass,
+                        g,
+                        nu,
+                        form,
+                        mode,
+                        view,
+                        None,
+                        None,
+                        &mut acc,
+                        &mut drho,
+                        Some(&used),
+                    );
+                    out.push((acc, drho));
+                }
+            });
+            (rho, out, used.load(Ordering::Relaxed).count_ones())
+        };
+        let one = on(1);
+        for threads in [2, 3, 16] {
+            let many = on(threads);
+            assert!(
+                many.2 > 1,
+                "{period:?}: the passes ran on one of {threads} threads"
+            );
+            assert!(
+                one.0 == many.0 && one.1 == many.1,
+                "{period:?}: {threads} threads differ"
+            );
+        }
+    }
+}
