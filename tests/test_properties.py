@@ -349,12 +349,19 @@ def test_mirror_symmetric_scene_stays_mirror_symmetric(seed, half, ny, on_axis, 
         np.testing.assert_allclose(x[2 * n :, 0], 0.0, atol=1e-8)
 
 
-#: The smallest piece of a parallel pass (src/particles.rs MIN_LEN: neighbour, density and
-#: force passes), of the element-wise passes (equation of state, DFSPH's stiffness updates:
-#: 1024) and of DFSPH's error sums (4096 per chunk). The thread test's world has more than
-#: three times the largest, so that with 3 threads every kind of pass is cut into pieces
-#: that different threads run.
-CHUNKS = {"particle passes": 256, "element-wise passes": 1024, "error sums": 4096}
+#: The smallest piece of a parallel pass (src/particles.rs MIN_LEN: neighbour and wall
+#: passes), of the element-wise passes (equation of state, DFSPH's stiffness updates: 1024),
+#: of DFSPH's error sums (4096 per chunk) and of the half-shell density and force passes
+#: (src/neighbors: strips of at least STRIP_LEN = 256 points, run on one thread below
+#: SERIAL_LEN = 2048). The thread test's world has more than three times the largest, so
+#: that with 3 threads every kind of pass is cut into pieces that different threads run.
+CHUNKS = {
+    "particle passes": 256,
+    "element-wise passes": 1024,
+    "error sums": 4096,
+    "half-shell strips": 256,
+    "serial below": 2048,
+}
 THREAD_NX, THREAD_NY = 120, 110  # 13,200 fluid particles
 STEPS = 12
 
@@ -383,6 +390,7 @@ def test_thread_count_gives_bitwise_equal_results(method, precision):
     for name in ("positions", "velocities", "densities", "pressures", "boundary_densities",
                  "boundary_pressures"):  # fmt: skip
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
     assert a.kinetic_energy() == b.kinetic_energy()
     np.testing.assert_array_equal(a.linear_momentum(), b.linear_momentum())
     if method["solver"] == "dfsph":

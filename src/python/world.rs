@@ -85,6 +85,27 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
     .clone()
 }
 
+/// Below this many fluid particles, a world not given `threads` runs on one thread: measured
+/// on the benchmark dam break (2 threads against 1, docs/performance.md), handing work to a
+/// second thread cost more than it saved at 1,024 and 1,600 fluid particles (167 against 148
+/// and 241 against 222 us per step) and paid from 2,500 on (283-423 against 337).
+const SMALL_WORLD: usize = 2048;
+
+/// The one-thread pool of small worlds.
+fn serial_pool() -> Arc<rayon::ThreadPool> {
+    static POOL: OnceLock<Arc<rayon::ThreadPool>> = OnceLock::new();
+    POOL.get_or_init(|| {
+        Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .thread_name(|_| "sloshy-serial".to_string())
+                .build()
+                .expect("sloshy could not start its thread pool"),
+        )
+    })
+    .clone()
+}
+
 /// A 2D SPH world: fluid particles, fixed boundary particles and the solver (by default the
 /// seed's weakly-compressible SPH). All arguments are keyword-only; the defaults are the seed's.
 ///
@@ -110,8 +131,9 @@ fn default_pool() -> Arc<rayon::ThreadPool> {
 ///   clamp_pressure: clamp negative pressures to 0. Default True.
 ///   viscosity_form: "symmetric" (rho_ij = (rho_i + rho_j) / 2, conserves momentum) or
 ///     "seed" (rho_ij = rho_j). Default "symmetric".
-///   threads: worker threads for this world, or None for all cores. Results are bitwise
-///     identical for any thread count.
+///   threads: worker threads for this world, or None for all cores (one while the world has
+///     fewer than 2,048 fluid particles, where a second thread costs more than it saves).
+///     Results are bitwise identical for any thread count.
 ///   periodic: (x, y) periodic axes; the domain's extent along a periodic axis is the period
 ///     (at least three support radii). Default (False, False).
 ///   body_force: extra body acceleration (length / time^2), e.g. to drive a channel flow.
@@ -229,8 +251,13 @@ impl SphWorld {
                 "this world was left inconsistent by an earlier internal error; build a new one",
             ));
         }
-        let pool = self.pool.clone();
         let world = &mut state.world;
+        let small = with!(world, w => w.n_fluid()) < SMALL_WORLD;
+        let pool = if small && self.threads.is_none() {
+            serial_pool()
+        } else {
+            self.pool.clone()
+        };
         let result = py.detach(|| guarded(|| pool.install(|| f(world))));
         state.poisoned = result.is_err();
         result
