@@ -1,8 +1,8 @@
 //! Criterion benchmarks: `World::step` as users run it for every solver (group `world_step`:
 //! wcsph, delta_sph and dfsph with its adaptive dt, f32 and f64, 10k, 100k and 1M fluid
 //! particles, 2 threads); and for WCSPH each phase of a step, the phases in sequence (`step`:
-//! WCSPH's phases called one by one), and the bare neighbour-gather pass (sum W over the fluid
-//! neighbours, nothing else: the floor a step is measured against), on a dam break of about
+//! WCSPH's phases called one by one), and the bare neighbour pass (sum W over the fluid pairs in
+//! half shells, nothing else: the floor a step is measured against), on a dam break of about
 //! 10k, 100k, 1M and 4M fluid particles, f32 and f64, 1 and 2 threads.
 //!
 //!     cargo bench                              # everything (about 15 minutes on 2 cores)

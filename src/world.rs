@@ -813,8 +813,9 @@ impl<T: Real, K: Kernel> World<T, K> {
         vec_from::<T>(self.params.body_acceleration(self.time))
     }
 
-    /// The floor a step is measured against: a bare pass over the fluid's neighbours that only
-    /// sums W_ij (no walls, no mass, no pressure), written to `out`. For benchmarks.
+    /// The floor a step is measured against: a bare pass over the fluid's pairs that only sums
+    /// W_ij (no walls, no mass, no pressure), in half shells like the density pass, written to
+    /// `out`. For benchmarks.
     pub fn gather_pass(&self, out: &mut Vec<T>) {
         out.resize(self.fluid.len(), T::ZERO);
         sph::density(
