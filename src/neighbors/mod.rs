@@ -11,4 +11,4 @@ mod strips;
 pub use grid::{CellGrid, Strip, STRIP_LEN};
 pub use lists::{NeighborLists, OVERFLOW};
 pub use query::{for_each_neighbor, for_each_neighbor_any};
-pub use strips::{for_each_strip, Colour, Rows, Slab, Sum, Window};
+pub use strips::{for_each_strip, Colour, Rows, Slab, Sum, Window, SERIAL_LEN};

@@ -46,6 +46,7 @@ use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
+use std::ops::Range;
 
 /// DFSPH's density solve runs at least this many iterations per step.
 const MIN_DENSITY_ITERATIONS: u32 = 2;
@@ -68,6 +69,8 @@ pub struct Dfsph<T: Real> {
     stats: SolverStats,
     /// The step's neighbours with their kernel gradients.
     pairs: Pairs<T>,
+    /// Per-chunk partial sums of the solves' error means (kept, so no step allocates).
+    partial: Vec<f64>,
 }
 
 impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
@@ -198,7 +201,15 @@ impl<T: Real> Dfsph<T> {
                 wall_v,
                 &mut st.rate,
             );
-            let err = divergence_stiffness(rho0, dt, &f.rho, &st.alpha, &st.rate, &mut st.k);
+            let err = divergence_stiffness(
+                rho0,
+                dt,
+                &f.rho,
+                &st.alpha,
+                &st.rate,
+                &mut st.k,
+                &mut st.partial,
+            );
             if err <= tol {
                 break;
             }
@@ -235,7 +246,15 @@ impl<T: Real> Dfsph<T> {
             // compression against the tolerance of 0.1 % in the seed's dam break over 2 s: 8 %
             // of its steps met the tolerance; now 0.095 % and 99.5 %)
             stats.density_error = density_stiffness(
-                rho0, target, dt, &f.rho, &st.alpha, &st.rate, &mut st.k, &mut f.pr,
+                rho0,
+                target,
+                dt,
+                &f.rho,
+                &st.alpha,
+                &st.rate,
+                &mut st.k,
+                &mut f.pr,
+                &mut st.partial,
             );
             // at least MIN_DENSITY_ITERATIONS (Bender & Koschier 2017, Algorithm 3): with none
             // whenever the mean error is under the tolerance, a resting column gets no
@@ -304,18 +323,8 @@ impl<T: Real> PairList<T> {
         let total = self.start[n];
         self.index.resize(total, 0);
         self.grad.resize(total, T::V::ZERO);
-        // split the arrays into the blocks' ranges
-        let mut blocks = Vec::with_capacity(n.div_ceil(MIN_LEN));
-        let (mut index, mut grad) = (&mut self.index[..], &mut self.grad[..]);
-        for b in (0..n).step_by(MIN_LEN) {
-            let e = (b + MIN_LEN).min(n);
-            let len = self.start[e] - self.start[b];
-            let (bi, ri) = std::mem::take(&mut index).split_at_mut(len);
-            let (bg, rg) = std::mem::take(&mut grad).split_at_mut(len);
-            (index, grad) = (ri, rg);
-            blocks.push((b..e, bi, bg));
-        }
-        blocks.into_par_iter().for_each(|(range, bi, bg)| {
+        // each block of MIN_LEN particles fills its own range of the arrays
+        let fill = |range: Range<usize>, bi: &mut [u32], bg: &mut [T::V]| {
             let mut k = 0;
             for &xi in &xf[range] {
                 if !near(xi) {
@@ -329,7 +338,18 @@ impl<T: Real> PairList<T> {
                     }
                 });
             }
-        });
+        };
+        if n > 0 {
+            let blocks = 0..n.div_ceil(MIN_LEN);
+            fill_blocks::<T>(
+                &self.start,
+                blocks,
+                n,
+                &mut self.index,
+                &mut self.grad,
+                &fill,
+            );
+        }
     }
 
     /// No neighbours for any of `n` particles (a world without walls: no pass over the fluid).
@@ -465,7 +485,9 @@ fn add_pressure_acceleration<T: Real>(pairs: &Pairs<T>, mass: T, k: &[T], acc: &
 /// The divergence solve's stiffness for one iteration: from the density rates `rate`, sets
 /// k_i = kappa_i / rho_i with kappa_i = max(rate_i, 0) / dt alpha_i (only compression is
 /// corrected) and returns the mean of max(rate_i, 0) dt / rho0, the relative density change
-/// per step the velocity divergence causes. Deterministic (fixed-order sum).
+/// per step the velocity divergence causes. Deterministic (fixed-order sum; `partial` is
+/// scratch).
+#[allow(clippy::too_many_arguments)]
 pub fn divergence_stiffness<T: Real>(
     rho0: T,
     dt: T,
@@ -473,6 +495,7 @@ pub fn divergence_stiffness<T: Real>(
     alpha: &[T],
     rate: &[T],
     k: &mut [T],
+    partial: &mut Vec<f64>,
 ) -> f64 {
     let err_of = |i: usize| (dt * rate[i]).max(T::ZERO);
     let inv_dt2 = T::ONE / (dt * dt);
@@ -480,7 +503,7 @@ pub fn divergence_stiffness<T: Real>(
         .enumerate()
         .with_min_len(4 * MIN_LEN)
         .for_each(|(i, ki)| *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i]);
-    mean_relative(rho.len(), rho0, err_of)
+    mean_relative(rho.len(), rho0, partial, err_of)
 }
 
 /// The density solve's stiffness for one iteration: each particle whose predicted density
@@ -499,6 +522,7 @@ pub fn density_stiffness<T: Real>(
     rate: &[T],
     k: &mut [T],
     total: &mut [T],
+    partial: &mut Vec<f64>,
 ) -> f64 {
     let excess = |i: usize| (rho[i] + dt * rate[i] - target).max(T::ZERO);
     let inv_dt2 = T::ONE / (dt * dt);
@@ -510,23 +534,53 @@ pub fn density_stiffness<T: Real>(
             *ki = excess(i) * inv_dt2 * alpha[i] / rho[i];
             *ti += *ki;
         });
-    mean_relative(rho.len(), rho0, |i| {
+    mean_relative(rho.len(), rho0, partial, |i| {
         (rho[i] + dt * rate[i] - rho0).max(T::ZERO)
     })
 }
 
-/// mean_i err(i) / rho0 over n particles, summed in fixed-size chunks (deterministic).
-fn mean_relative<T: Real>(n: usize, rho0: T, err_of: impl Fn(usize) -> T + Sync) -> f64 {
+/// mean_i err(i) / rho0 over n particles, summed in fixed-size chunks (deterministic), the
+/// chunks' sums kept in `partial`.
+fn mean_relative<T: Real>(
+    n: usize,
+    rho0: T,
+    partial: &mut Vec<f64>,
+    err_of: impl Fn(usize) -> T + Sync,
+) -> f64 {
     if n == 0 {
         return 0.0;
     }
-    let partial: Vec<f64> = (0..n.div_ceil(4096))
-        .into_par_iter()
-        .map(|c| {
-            (c * 4096..((c + 1) * 4096).min(n))
-                .map(|i| err_of(i).to_f64())
-                .sum::<f64>()
-        })
-        .collect();
+    partial.resize(n.div_ceil(4096), 0.0);
+    partial.par_iter_mut().enumerate().for_each(|(c, p)| {
+        *p = (c * 4096..((c + 1) * 4096).min(n))
+            .map(|i| err_of(i).to_f64())
+            .sum::<f64>()
+    });
     partial.iter().sum::<f64>() / (n as f64 * rho0.to_f64())
+}
+
+/// Runs `fill(particles, index, grad)` for the blocks `blocks` of MIN_LEN particles (of `n`),
+/// each on its own range of the pair arrays (`start`: the particles' offsets), halving the
+/// blocks with `rayon::join`: no list of blocks to allocate.
+fn fill_blocks<T: Real>(
+    start: &[usize],
+    blocks: Range<usize>,
+    n: usize,
+    index: &mut [u32],
+    grad: &mut [T::V],
+    fill: &(impl Fn(Range<usize>, &mut [u32], &mut [T::V]) + Sync),
+) {
+    if blocks.len() <= 1 {
+        let b = blocks.start * MIN_LEN;
+        fill(b..(b + MIN_LEN).min(n), index, grad);
+        return;
+    }
+    let mid = blocks.start + blocks.len() / 2;
+    let cut = start[mid * MIN_LEN] - start[blocks.start * MIN_LEN];
+    let (il, ir) = index.split_at_mut(cut);
+    let (gl, gr) = grad.split_at_mut(cut);
+    rayon::join(
+        || fill_blocks::<T>(start, blocks.start..mid, n, il, gl, fill),
+        || fill_blocks::<T>(start, mid..blocks.end, n, ir, gr, fill),
+    );
 }
