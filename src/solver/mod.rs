@@ -21,8 +21,11 @@ use crate::real::Real;
 /// method's state, made from its `params::Solver` value.
 macro_rules! methods {
     ($($variant:ident => $module:ident::$ty:ident),* $(,)?) => {
-        /// The method of a world with its state, one variant per solver.
+        /// The method of a world with its state, one variant per solver. (One per world, never
+        /// moved on a hot path: the variants' sizes differ by a few vectors' headers, which
+        /// boxing would trade for an indirection in every phase.)
         #[derive(Clone, Debug)]
+        #[allow(clippy::large_enum_variant)]
         pub enum Methods<T: Real> {
             $(
                 #[doc = concat!("[`", stringify!($ty), "`]")]
