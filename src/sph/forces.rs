@@ -128,18 +128,15 @@ struct Neighbor<T: Real> {
     v_real: T::V,
 }
 
-/// Sums of the force pass for one particle.
-#[derive(Clone, Copy)]
-struct Sums<T: Real> {
-    /// sum (pr_i + pr_j) dW/dr x_ij / r.
-    fp: T::V,
-    /// sum v_ij r dW/dr / (rho_ij (r^2 + eps)).
-    fv: T::V,
-    /// sum dW/dr v_ij . x_ij / r (continuity, times m0 later).
-    div: T,
-    /// sum psi_ij r dW/dr / (rho_j (r^2 + eps)) (diffusion, times 2 delta h c0 m0 later).
-    diff: T,
-}
+/// What [`forces`]' wall sum of one fluid particle reads: kernel, constants, walls, x_i and
+/// i's (p / rho^2, rho, v).
+type WallArgs<'a, T, K> = (
+    &'a SmoothingKernel<T, K>,
+    &'a Constants<T>,
+    &'a WallView<'a, T>,
+    <T as Real>::V,
+    (T, T, <T as Real>::V),
+);
 
 type ForceViews<'a, T> = (
     FluidView<'a, T>,
@@ -176,12 +173,16 @@ fn forces_impl<
     drho: &mut [T],
     threads: Option<&AtomicU64>,
 ) {
-    // a wall pair (i, b): the terms for i only (walls do not move by forces), one square
-    // root, one kernel derivative, one division per term kind. Coincident particles (r = 0)
-    // exert no force on each other.
+    // a pair (i, j), evaluated once for both sides: the pressure and the symmetric viscous
+    // terms are antisymmetric (j gets minus i's), the continuity term symmetric; the seed's
+    // viscous form and the diffusion divide by the other particle's density, once per side.
+    // For a wall neighbour only i's side is used (and compiled): its viscous term sees the
+    // wall's no-slip velocity `v`, its continuity term the velocity it moves with, `v_real`.
+    // One square root, one kernel derivative, one division for the viscous and pressure
+    // terms. Coincident particles (r = 0) exert no force on each other.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn pair<
+    fn pair_terms<
         T: Real,
         K: Kernel,
         const VISCOUS: bool,
@@ -194,60 +195,8 @@ fn forces_impl<
         c: &Constants<T>,
         xij: T::V,
         r2: T,
-        pr_i: T,
-        rho_i: T,
-        vi: T::V,
-        j: Neighbor<T>,
-        s: &mut Sums<T>,
-    ) {
-        if r2 <= T::ZERO {
-            return;
-        }
-        let r = r2.sqrt();
-        let dw = kernel.dw_dr(r);
-        let dw_r = if VISCOUS {
-            let rho_ij = if SYMMETRIC {
-                T::from_f64(0.5) * (rho_i + j.rho)
-            } else {
-                j.rho
-            };
-            let d = rho_ij * (r2 + c.eps);
-            let inv = T::ONE / (r * d); // one division for both terms
-            s.fv += (vi - j.v) * (r2 * dw * inv);
-            dw * d * inv
-        } else {
-            dw / r
-        };
-        if PRESSURE {
-            s.fp += xij * ((pr_i + j.pr) * dw_r);
-        }
-        if CONT {
-            s.div += dw_r * (vi - j.v_real).dot(xij);
-            if DIFFUSE {
-                let psi = rho_i - j.rho - c.diffusion.hydrostatic.dot(xij);
-                s.diff += psi * r2 * dw_r / (j.rho * (r2 + c.eps));
-            }
-        }
-    }
-    // a fluid pair (i, j), evaluated once for both: the pressure and the symmetric viscous
-    // terms are antisymmetric (j gets minus i's), the continuity term symmetric; the seed's
-    // viscous form and the diffusion divide by the other particle's density, once per side.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn fluid_pair<
-        T: Real,
-        K: Kernel,
-        const VISCOUS: bool,
-        const SYMMETRIC: bool,
-        const PRESSURE: bool,
-        const CONT: bool,
-    >(
-        kernel: &SmoothingKernel<T, K>,
-        c: &Constants<T>,
-        xij: T::V,
-        r2: T,
         (pr_i, rho_i, vi): (T, T, T::V),
-        (pr_j, rho_j, vj): (T, T, T::V),
+        j: Neighbor<T>,
     ) -> PairTerms<T> {
         let mut t = PairTerms {
             acc_i: T::V::ZERO,
@@ -260,7 +209,7 @@ fn forces_impl<
         }
         let r = r2.sqrt();
         let dw = kernel.dw_dr(r);
-        let vij = vi - vj;
+        let (rho_j, vij) = (j.rho, vi - j.v);
         let dw_r = if VISCOUS {
             if SYMMETRIC {
                 let d = T::from_f64(0.5) * (rho_i + rho_j) * (r2 + c.eps);
@@ -280,18 +229,53 @@ fn forces_impl<
             dw / r
         };
         if PRESSURE {
-            let fp = xij * (-c.mass * (pr_i + pr_j) * dw_r);
+            let fp = xij * (-c.mass * (pr_i + j.pr) * dw_r);
             t.acc_i += fp;
             t.acc_j -= fp;
         }
         if CONT {
-            let div = c.mass * dw_r * vij.dot(xij);
-            let psi = rho_i - rho_j - c.diffusion.hydrostatic.dot(xij);
-            let q = c.diffusion.scale * psi * r2 * dw_r / (r2 + c.eps);
-            t.drho_i = div + q / rho_j;
-            t.drho_j = div - q / rho_i;
+            let div = c.mass * dw_r * (vi - j.v_real).dot(xij);
+            t.drho_i = div;
+            t.drho_j = div;
+            if DIFFUSE {
+                let psi = rho_i - rho_j - c.diffusion.hydrostatic.dot(xij);
+                let q = c.diffusion.scale * psi * r2 * dw_r / (r2 + c.eps);
+                t.drho_i += q / rho_j;
+                t.drho_j -= q / rho_i;
+            }
         }
         t
+    }
+    // the terms of fluid particle i's wall neighbours (i's side of each pair)
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn walls<
+        T: Real,
+        K: Kernel,
+        const VISCOUS: bool,
+        const SYMMETRIC: bool,
+        const P: bool,
+        const PRESSURE: bool,
+        const CONT: bool,
+        const DIFFUSE: bool,
+    >(
+        (kernel, c, b, xi, own): WallArgs<'_, T, K>,
+    ) -> (T::V, T) {
+        let (mut a, mut d) = (T::V::ZERO, T::ZERO);
+        for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+            let nb = Neighbor {
+                pr: b.pr[k],
+                rho: b.rho[k],
+                v: b.v[k],
+                v_real: b.vel[k],
+            };
+            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE>(
+                kernel, c, xij, r2, own, nb,
+            );
+            a += t.acc_i;
+            d += t.drho_i;
+        });
+        (a, d)
     }
     // particle i: gravity, its walls, and its upper half shell, each pair's terms added to i
     // and to j
@@ -301,13 +285,14 @@ fn forces_impl<
         let mut a = c.gravity;
         let mut d = T::ZERO;
         let mut add = |j: usize, xij: T::V, r2: T, w: &mut Out<'_, T>| {
-            let t = fluid_pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT>(
-                kernel,
-                &c,
-                xij,
-                r2,
-                own,
-                (fluid.pr[j], fluid.rho[j], fluid.v[j]),
+            let nb = Neighbor {
+                pr: fluid.pr[j],
+                rho: fluid.rho[j],
+                v: fluid.v[j],
+                v_real: fluid.v[j],
+            };
+            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
+                kernel, &c, xij, r2, own, nb,
             );
             a += t.acc_i;
             let (aj, dj) = w.at(j);
@@ -339,57 +324,17 @@ fn forces_impl<
                 }),
         }
         if let Some(b) = boundary.filter(|b| b.near(xi)) {
-            let mut s = Sums {
-                fp: T::V::ZERO,
-                fv: T::V::ZERO,
-                div: T::ZERO,
-                diff: T::ZERO,
+            // the walls' viscous term (no-slip walls only) and density diffusion (walls whose
+            // density mirrors the fluid's) are chosen once per particle, not per pair
+            let args = (kernel, &c, &b, xi, own);
+            let (wa, wd) = match (VISCOUS && b.viscous, CONT && b.mirrored) {
+                (true, true) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, true>(args),
+                (true, false) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, false>(args),
+                (false, true) => walls::<T, K, false, SYMMETRIC, P, PRESSURE, CONT, true>(args),
+                (false, false) => walls::<T, K, false, SYMMETRIC, P, PRESSURE, CONT, false>(args),
             };
-            let wall = |k: usize| Neighbor {
-                pr: b.pr[k],
-                rho: b.rho[k],
-                v: b.v[k],
-                v_real: b.vel[k],
-            };
-            // the density diffusion over wall pairs is chosen once per particle, not per pair
-            if CONT && b.mirrored {
-                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-                    pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
-                        kernel,
-                        &c,
-                        xij,
-                        r2,
-                        pr_i,
-                        rho_i,
-                        vi,
-                        wall(k),
-                        &mut s,
-                    );
-                });
-            } else {
-                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-                    pair::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, false>(
-                        kernel,
-                        &c,
-                        xij,
-                        r2,
-                        pr_i,
-                        rho_i,
-                        vi,
-                        wall(k),
-                        &mut s,
-                    );
-                });
-            }
-            if PRESSURE {
-                a += s.fp * (-c.mass);
-            }
-            if VISCOUS && b.viscous {
-                a += s.fv * c.visc_scale;
-            }
-            if CONT {
-                d += c.mass * s.div + c.diffusion.scale * s.diff;
-            }
+            a += wa;
+            d += wd;
         }
         let (ai, di) = w.at(i);
         *ai += a;
