@@ -76,6 +76,47 @@ fn blob(nx: usize, ny: usize, period: [bool; 2], outlier: bool, seed: u64) -> Bl
     b
 }
 
+const MASS: f64 = 250.0;
+const NU: f64 = 0.08;
+const G: DVec2 = DVec2::new(0.0, -9.8);
+
+/// Every force mode, with the seed's viscosity form once.
+const MODES: [(ForceMode<f64>, ViscosityForm); 4] = [
+    (ForceMode::Pressure, ViscosityForm::Symmetric),
+    (ForceMode::Pressure, ViscosityForm::Seed),
+    (
+        ForceMode::Continuity(Diffusion {
+            scale: 2.0 * 0.1 * H * 50.0 * MASS,
+            hydrostatic: DVec2::new(0.0, -1000.0 * 9.8 / 2500.0),
+        }),
+        ViscosityForm::Symmetric,
+    ),
+    (ForceMode::NoPressure, ViscosityForm::Symmetric),
+];
+
+/// One force pass over the blob in `mode` and `form`: accelerations and density rates.
+fn run_forces(
+    k: &SmoothingKernel<f64, CubicSpline>,
+    b: &Blob,
+    (mode, form): (ForceMode<f64>, ViscosityForm),
+    lists: Option<&NeighborLists>,
+    used: Option<&AtomicU64>,
+) -> (Vec<DVec2>, Vec<f64>) {
+    let n = b.x.len();
+    let view = FluidView {
+        x: &b.x,
+        v: &b.v,
+        rho: &b.rho,
+        pr: &b.pr,
+        grid: &b.grid,
+    };
+    let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
+    forces(
+        k, MASS, G, NU, form, mode, view, None, lists, &mut acc, &mut drho, used,
+    );
+    (acc, drho)
+}
+
 fn min_image(b: &Blob, mut d: DVec2) -> DVec2 {
     for a in 0..2 {
         if let Some(p) = b.period[a] {
@@ -88,11 +129,7 @@ fn min_image(b: &Blob, mut d: DVec2) -> DVec2 {
 #[test]
 fn density_and_forces_equal_direct_sums() {
     let k = SmoothingKernel::<f64, CubicSpline>::new(H);
-    let (mass, g, nu, eps) = (250.0, DVec2::new(0.0, -9.8), 0.08, 0.01 * H * H);
-    let diffusion = Diffusion {
-        scale: 2.0 * 0.1 * H * 50.0 * mass,
-        hydrostatic: DVec2::new(0.0, -1000.0 * 9.8 / 2500.0),
-    };
+    let (mass, g, nu, eps) = (MASS, G, NU, 0.01 * H * H);
     let cases = [
         ([false, false], false),
         ([true, false], false),
@@ -139,38 +176,9 @@ fn density_and_forces_equal_direct_sums() {
             .sum();
         assert_eq!(2 * listed, all, "case {c}");
         // forces in each mode and viscosity form
-        let view = FluidView {
-            x: &b.x,
-            v: &b.v,
-            rho: &b.rho,
-            pr: &b.pr,
-            grid: &b.grid,
-        };
-        for (mode, form) in [
-            (ForceMode::Pressure, ViscosityForm::Symmetric),
-            (ForceMode::Pressure, ViscosityForm::Seed),
-            (ForceMode::Continuity(diffusion), ViscosityForm::Symmetric),
-            (ForceMode::NoPressure, ViscosityForm::Symmetric),
-        ] {
-            let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
-            forces(
-                &k, mass, g, nu, form, mode, view, None, None, &mut acc, &mut drho, None,
-            );
-            let (mut acc_l, mut drho_l) = (vec![DVec2::ZERO; n], vec![0.0; n]);
-            forces(
-                &k,
-                mass,
-                g,
-                nu,
-                form,
-                mode,
-                view,
-                None,
-                Some(&lists),
-                &mut acc_l,
-                &mut drho_l,
-                None,
-            );
+        for (mode, form) in MODES {
+            let (acc, drho) = run_forces(&k, &b, (mode, form), None, None);
+            let (acc_l, drho_l) = run_forces(&k, &b, (mode, form), Some(&lists), None);
             assert_eq!(acc, acc_l, "case {c}: lists change the forces");
             if matches!(mode, ForceMode::Continuity(_)) {
                 assert_eq!(drho, drho_l, "case {c}: lists change the density rate");
@@ -238,22 +246,10 @@ fn density_and_forces_equal_direct_sums() {
 #[test]
 fn half_shell_passes_are_bitwise_independent_of_threads() {
     let k = SmoothingKernel::<f64, CubicSpline>::new(H);
-    let (mass, g, nu) = (250.0, DVec2::new(0.0, -9.8), 0.08);
-    let diffusion = Diffusion {
-        scale: 2.0 * 0.1 * H * 50.0 * mass,
-        hydrostatic: DVec2::new(0.0, -1000.0 * 9.8 / 2500.0),
-    };
     for period in [[false, false], [true, true]] {
         let b = blob(160, 120, period, false, 5);
         let n = b.x.len();
         assert!(b.grid.strips().len() >= 40);
-        let view = FluidView {
-            x: &b.x,
-            v: &b.v,
-            rho: &b.rho,
-            pr: &b.pr,
-            grid: &b.grid,
-        };
         let on = |threads: usize| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -263,27 +259,9 @@ fn half_shell_passes_are_bitwise_independent_of_threads() {
             let mut rho = vec![0.0; n];
             let mut out = Vec::new();
             pool.install(|| {
-                density(&k, mass, &b.x, &b.grid, None, &mut rho, None);
-                for (mode, form) in [
-                    (ForceMode::Pressure, ViscosityForm::Symmetric),
-                    (ForceMode::Pressure, ViscosityForm::Seed),
-                    (ForceMode::Continuity(diffusion), ViscosityForm::Symmetric),
-                ] {
-                    let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
-                    forces(
-                        &k,
-                        mass,
-                        g,
-                        nu,
-                        form,
-                        mode,
-                        view,
-                        None,
-                        None,
-                        &mut acc,
-                        &mut drho,
-                        Some(&used),
-                    );
+                density(&k, MASS, &b.x, &b.grid, None, &mut rho, None);
+                for m in MODES {
+                    let (acc, drho) = run_forces(&k, &b, m, None, Some(&used));
                     out.push((acc, drho));
                 }
             });
