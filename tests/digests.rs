@@ -17,7 +17,8 @@
 //! density and force passes began to evaluate each fluid pair once (half shells in strips of
 //! cell rows, issue "Each pair once"), which sums the same terms in another fixed order, and
 //! the runs with wall forces once more when the fluid-wall terms began to come from the same
-//! pair function (added per pair instead of summed per kind and scaled). They are not a statement that the results are right (the
+//! pair function (added per pair instead of summed per kind and scaled), and the dfsph runs
+//! when DFSPH's pair lists and solve products went to half shells too. They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -310,24 +311,24 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ),
     ("delta_sph/quintic_spline/adami", "f64", 0x898473925e5c68d6),
     ("delta_sph/quintic_spline/adami", "f32", 0xed059f5d790985da),
-    ("dfsph/cubic_spline/summation", "f64", 0xd7afbe996673aa68),
-    ("dfsph/cubic_spline/summation", "f32", 0x3b6bb7aee664c0ff),
-    ("dfsph/cubic_spline/adami", "f64", 0x4416c356b7db6ccb),
-    ("dfsph/cubic_spline/adami", "f32", 0x0f10c7b561b5ef30),
-    ("dfsph/wendland_c2/summation", "f64", 0xfc1b39625b1bee78),
-    ("dfsph/wendland_c2/summation", "f32", 0x57622d43f8d0aa20),
-    ("dfsph/wendland_c2/adami", "f64", 0x2261cf17077b6bc3),
-    ("dfsph/wendland_c2/adami", "f32", 0x80ab83855e20896d),
-    ("dfsph/quintic_spline/summation", "f64", 0xde64ba864b0a214c),
-    ("dfsph/quintic_spline/summation", "f32", 0x30f4056758260eaf),
-    ("dfsph/quintic_spline/adami", "f64", 0xc1d68ba9cafd332c),
-    ("dfsph/quintic_spline/adami", "f32", 0x0e7e396a3de1ae4c),
+    ("dfsph/cubic_spline/summation", "f64", 0x11af03b8e8112e0b),
+    ("dfsph/cubic_spline/summation", "f32", 0x2bb979303896e26d),
+    ("dfsph/cubic_spline/adami", "f64", 0x4740e66b0d0cd0b9),
+    ("dfsph/cubic_spline/adami", "f32", 0xe4a5c61b9acf9416),
+    ("dfsph/wendland_c2/summation", "f64", 0x7278b2fec5868615),
+    ("dfsph/wendland_c2/summation", "f32", 0x4218a68434ceadb6),
+    ("dfsph/wendland_c2/adami", "f64", 0x66880b0cb2e52ed7),
+    ("dfsph/wendland_c2/adami", "f32", 0xdf5df117614369e1),
+    ("dfsph/quintic_spline/summation", "f64", 0x4c6fa11cdd5e757a),
+    ("dfsph/quintic_spline/summation", "f32", 0x61fbc2f6d0e9f1cd),
+    ("dfsph/quintic_spline/adami", "f64", 0xa63d734a292ca2d0),
+    ("dfsph/quintic_spline/adami", "f32", 0xea71bfcac5e498b1),
     ("wcsph/adaptive", "f64", 0x14d46065685249eb),
     ("wcsph/adaptive", "f32", 0xc631c15796863c90),
     ("delta_sph/adaptive", "f64", 0x5e7cef5c4a287913),
     ("delta_sph/adaptive", "f32", 0x791e745d5a98bf61),
-    ("dfsph/adaptive", "f64", 0x451778f5cd53fee8),
-    ("dfsph/adaptive", "f32", 0xf12ef72fe1a416a8),
+    ("dfsph/adaptive", "f64", 0xcfef73188043d9fe),
+    ("dfsph/adaptive", "f32", 0x31da287e0c1a82a8),
     ("wcsph/periodic-shifting", "f64", 0xfdf058dbbbe6b2a7),
     ("wcsph/periodic-shifting", "f32", 0xd009b47671825f79),
     ("delta_sph/periodic-shifting", "f64", 0x8497600a98b84f7b),
@@ -352,8 +353,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "f32",
         0xf35de460736394c2,
     ),
-    ("dfsph/moving-walls", "f64", 0x62bf13577bc4c8e9),
-    ("dfsph/moving-walls", "f32", 0x84e8977c3c6663de),
+    ("dfsph/moving-walls", "f64", 0xcf9d7bb57d8ecf61),
+    ("dfsph/moving-walls", "f32", 0x86853e06017d4362),
     ("delta_sph/moving-walls-inviscid", "f64", 0x2166235f94932b0c),
     ("delta_sph/moving-walls-inviscid", "f32", 0x720e2b5e12540324),
     (
@@ -369,12 +370,12 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f64",
-        0x0aa761e06d4eeaae,
+        0x6796e649796c1fa5,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f32",
-        0x49ce98071a09518b,
+        0x21759fb11baa5679,
     ),
     ("wcsph/neighbor-lists", "f64", 0x8a17db4c1ad7b144),
     ("wcsph/neighbor-lists", "f32", 0x7ca8ba85aa590d33),

@@ -43,3 +43,33 @@ pub fn for_each_neighbor_any<T: Real>(
         for_each_neighbor::<T, false>(grid, x, xi, radius_sq, f)
     }
 }
+
+/// Calls `f(j, x_ij, r_ij^2)` for every point j of the upper half shell of point `i` of `grid`
+/// (positions `x`, the points the grid was built from, in grid order) within `radius_sq`, j != i
+/// and r_ij > 0: over all i, each pair of distinct points once (see
+/// [`CellGrid::for_each_upper_range`]). The periodic choice is made per call.
+#[inline]
+pub fn for_each_upper_neighbor<T: Real>(
+    grid: &CellGrid<T>,
+    x: &[T::V],
+    i: usize,
+    radius_sq: T,
+    mut f: impl FnMut(usize, T::V, T),
+) {
+    let xi = x[i];
+    let cell = grid.cell_coords(xi);
+    let mut scan = |s: usize, e: usize, image: T::V| {
+        for (k, &xj) in x[s..e].iter().enumerate() {
+            let xij = image - xj;
+            let r2 = xij.length_squared();
+            if r2 < radius_sq && r2 > T::ZERO {
+                f(s + k, xij, r2);
+            }
+        }
+    };
+    if grid.is_periodic() {
+        grid.for_each_upper_range::<true>(xi, cell, i, &mut scan)
+    } else {
+        grid.for_each_upper_range::<false>(xi, cell, i, &mut scan)
+    }
+}

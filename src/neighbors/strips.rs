@@ -55,6 +55,25 @@ impl<X: Copy + Default + Send> Slab for Sum<'_, X> {
     }
 }
 
+/// Accumulators added to in place: what they held stays (no reset).
+pub struct Add<'a, X>(pub &'a mut [X]);
+
+impl<X: Send> Slab for Add<'_, X> {
+    type At<'b>
+        = &'b mut X
+    where
+        Self: 'b;
+    fn split_at(self, at: usize) -> (Self, Self) {
+        let (a, b) = self.0.split_at_mut(at);
+        (Add(a), Add(b))
+    }
+    fn reset(&mut self) {}
+    #[inline(always)]
+    fn at(&mut self, k: usize) -> &mut X {
+        &mut self.0[k]
+    }
+}
+
 /// Rows of `stride` values per point that only the point itself writes (neighbour lists).
 pub struct Rows<'a, X> {
     pub data: &'a mut [X],

@@ -41,7 +41,10 @@
 use super::method::{restore_field, Method, Phase, SolverStats, STABILITY};
 use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
-use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::neighbors::{
+    for_each_neighbor_any, for_each_strip, for_each_upper_neighbor, Add, CellGrid, Colour, Sum,
+    Window,
+};
 use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
@@ -71,6 +74,9 @@ pub struct Dfsph<T: Real> {
     pairs: Pairs<T>,
     /// Per-chunk partial sums of the solves' error means (kept, so no step allocates).
     partial: Vec<f64>,
+    /// alpha's fluid sums of m grad W and |m grad W|^2 (scratch).
+    grad_sum: Vec<T::V>,
+    grad_sq: Vec<T>,
 }
 
 impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
@@ -85,7 +91,15 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
         self.pairs
             .build(ph.kernel, &ph.fluid.x, ph.grid, ph.walls.view());
         self.alpha.resize(ph.fluid.len(), T::ZERO);
-        alpha(&self.pairs, ph.mass, &ph.fluid.rho, &mut self.alpha);
+        alpha(
+            &self.pairs,
+            ph.grid,
+            ph.mass,
+            &ph.fluid.rho,
+            &mut self.grad_sum,
+            &mut self.grad_sq,
+            &mut self.alpha,
+        );
     }
 
     /// DFSPH's pressure comes from its solve and walls mirror the fluid's; the Adami model
@@ -194,6 +208,7 @@ impl<T: Real> Dfsph<T> {
         loop {
             density_rate(
                 &st.pairs,
+                ph.grid,
                 ph.mass,
                 &f.v,
                 &st.acc_div,
@@ -217,7 +232,7 @@ impl<T: Real> Dfsph<T> {
                 stats.converged = false;
                 break;
             }
-            add_pressure_acceleration(&st.pairs, ph.mass, &st.k, &mut st.acc_div);
+            add_pressure_acceleration(&st.pairs, ph.grid, ph.mass, &st.k, &mut st.acc_div);
             stats.divergence_iterations += 1;
         }
         if stats.divergence_iterations > 0 {
@@ -235,10 +250,19 @@ impl<T: Real> Dfsph<T> {
             .with_min_len(1024)
             .for_each(|p| *p *= half);
         if f.pr.iter().any(|&p| p != T::ZERO) {
-            add_pressure_acceleration(&st.pairs, ph.mass, &f.pr, &mut *ph.acc);
+            add_pressure_acceleration(&st.pairs, ph.grid, ph.mass, &f.pr, &mut *ph.acc);
         }
         loop {
-            density_rate(&st.pairs, ph.mass, &f.v, &*ph.acc, dt, wall_v, &mut st.rate);
+            density_rate(
+                &st.pairs,
+                ph.grid,
+                ph.mass,
+                &f.v,
+                &*ph.acc,
+                dt,
+                wall_v,
+                &mut st.rate,
+            );
             // what is reported, what the solve iterates on and what "converged" means: the
             // mean compression of the predicted density against rho0 itself, not the excess
             // over the target rho0 (1 + tol) that each particle is corrected to (stopping on
@@ -270,7 +294,7 @@ impl<T: Real> Dfsph<T> {
                     .for_each(|(p, &k)| *p -= k);
                 break;
             }
-            add_pressure_acceleration(&st.pairs, ph.mass, &st.k, &mut *ph.acc);
+            add_pressure_acceleration(&st.pairs, ph.grid, ph.mass, &st.k, &mut *ph.acc);
             stats.density_iterations += 1;
         }
         st.stats = stats;
@@ -288,35 +312,24 @@ struct PairList<T: Real> {
 }
 
 impl<T: Real> PairList<T> {
-    /// The neighbours (`grid`, `x`) of each of the fluid positions `xf` for which `near`
-    /// holds: counted in one parallel pass, then written in a second into the particle's
-    /// own range (blocks of MIN_LEN particles, each its range of the arrays, so the lists do
-    /// not depend on the thread count).
-    fn build<K: Kernel>(
+    /// The lists of `n` particles: `count(i)` neighbours for particle i, counted in one
+    /// parallel pass, then `fill(i, emit)` writes them (emit(j, grad W_ij)) in a second into
+    /// the particle's own range (blocks of MIN_LEN particles, each its range of the arrays, so
+    /// the lists do not depend on the thread count).
+    fn build(
         &mut self,
-        kernel: &SmoothingKernel<T, K>,
-        xf: &[T::V],
-        grid: &CellGrid<T>,
-        x: &[T::V],
-        near: impl Fn(T::V) -> bool + Sync,
+        n: usize,
+        count: impl Fn(usize) -> usize + Sync,
+        fill: impl Fn(usize, &mut dyn FnMut(u32, T::V)) + Sync,
     ) {
-        let r2max = kernel.support_sq();
-        let n = xf.len();
         // counts into start[i + 1], then their prefix sums in place (no per-step buffer)
         self.start.resize(n + 1, 0);
         self.start[0] = 0;
         self.start[1..]
             .par_iter_mut()
-            .zip(xf.par_iter())
+            .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(c, &xi)| {
-                *c = 0;
-                if near(xi) {
-                    for_each_neighbor_any(grid, x, xi, r2max, |_, _, r2| {
-                        *c += usize::from(r2 > T::ZERO);
-                    });
-                }
-            });
+            .for_each(|(i, c)| *c = count(i));
         for i in 1..=n {
             self.start[i] += self.start[i - 1];
         }
@@ -326,16 +339,11 @@ impl<T: Real> PairList<T> {
         // each block of MIN_LEN particles fills its own range of the arrays
         let fill = |range: Range<usize>, bi: &mut [u32], bg: &mut [T::V]| {
             let mut k = 0;
-            for &xi in &xf[range] {
-                if !near(xi) {
-                    continue;
-                }
-                for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
-                    if r2 > T::ZERO {
-                        bi[k] = j as u32;
-                        bg[k] = kernel.grad(xij, r2.sqrt());
-                        k += 1;
-                    }
+            for i in range {
+                fill(i, &mut |j, g| {
+                    bi[k] = j;
+                    bg[k] = g;
+                    k += 1;
                 });
             }
         };
@@ -368,13 +376,11 @@ impl<T: Real> PairList<T> {
     }
 }
 
-/// The step's pair geometry: every fluid particle's fluid and wall neighbours with grad W,
-/// computed once per step (positions do not change during the solves) and read by alpha and
-/// by every iteration of both solves, each iteration then a sparse product over the lists
-/// instead of a neighbour search with a kernel gradient per pair. The lists keep the order of
-/// cell iteration, so the sums are the ones a neighbour search would form, bitwise (the
-/// digests of tests/digests.rs for DFSPH: both wall models, f32, adaptive dt, moving walls,
-/// the seed mass with the quintic spline, are unchanged).
+/// The step's pair geometry, computed once per step (positions do not change during the
+/// solves) and read by alpha and by every iteration of both solves, each iteration then a
+/// sparse product over the lists instead of a neighbour search with a kernel gradient per
+/// pair: each fluid particle's upper half shell (each fluid pair once, applied to both sides
+/// in the strips' two colours, [`for_each_strip`]) and its wall neighbours (its own).
 #[derive(Clone, Debug, Default)]
 struct Pairs<T: Real> {
     fluid: PairList<T>,
@@ -389,34 +395,118 @@ impl<T: Real> Pairs<T> {
         grid: &CellGrid<T>,
         boundary: Option<WallView<'_, T>>,
     ) {
-        self.fluid.build(kernel, x, grid, x, |_| true);
-        match boundary {
-            Some(b) => self.walls.build(kernel, x, b.grid, b.x, |xi| b.near(xi)),
-            None => self.walls.empty(x.len()),
-        }
+        let r2max = kernel.support_sq();
+        self.fluid.build(
+            x.len(),
+            |i| {
+                let mut c = 0;
+                for_each_upper_neighbor(grid, x, i, r2max, |_, _, _| c += 1);
+                c
+            },
+            |i, emit| {
+                for_each_upper_neighbor(grid, x, i, r2max, |j, xij, r2| {
+                    emit(j as u32, kernel.grad(xij, r2.sqrt()))
+                })
+            },
+        );
+        let Some(b) = boundary else {
+            self.walls.empty(x.len());
+            return;
+        };
+        let walls = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| {
+            if b.near(x[i]) {
+                for_each_neighbor_any(b.grid, b.x, x[i], r2max, |k, xik, r2| {
+                    if r2 > T::ZERO {
+                        f(k, xik, r2)
+                    }
+                });
+            }
+        };
+        self.walls.build(
+            x.len(),
+            |i| {
+                let mut c = 0;
+                walls(i, &mut |_, _, _| c += 1);
+                c
+            },
+            |i, emit| {
+                walls(i, &mut |k, xik, r2| {
+                    emit(k as u32, kernel.grad(xik, r2.sqrt()))
+                })
+            },
+        );
     }
 }
 
+/// Runs `visit(i, window)` for every fluid particle, strip by strip in both colours, the
+/// window over the slab `out` (an expression, evaluated anew for each colour): the half-shell
+/// products below, where each visit adds particle i's own terms and its half shell's pair
+/// terms to both sides.
+macro_rules! for_each_particle {
+    ($grid:expr, $out:expr, $visit:expr $(,)?) => {{
+        let grid: &CellGrid<_> = $grid;
+        let visit = $visit;
+        for colour in Colour::BOTH {
+            for_each_strip(grid, colour, $out, &|strip, w| {
+                grid.for_each_cell(strip.rows, |_, _, slots| {
+                    for i in slots {
+                        visit(i, w);
+                    }
+                })
+            });
+        }
+    }};
+}
+
 /// The DFSPH factor alpha_i (module docs) for every fluid particle; 0 for a particle without
-/// neighbours (nothing can compress it).
-fn alpha<T: Real>(pairs: &Pairs<T>, mass: T, rho: &[T], out: &mut [T]) {
+/// neighbours (nothing can compress it). `grad_sum` and `grad_sq` are scratch (the fluid
+/// pairs' sums of m grad W_ij and |m grad W_ij|^2, formed in half shells).
+#[allow(clippy::too_many_arguments)]
+fn alpha<T: Real>(
+    pairs: &Pairs<T>,
+    grid: &CellGrid<T>,
+    mass: T,
+    rho: &[T],
+    grad_sum: &mut Vec<T::V>,
+    grad_sq: &mut Vec<T>,
+    out: &mut [T],
+) {
+    let n = rho.len();
+    grad_sum.resize(n, T::V::ZERO);
+    grad_sq.resize(n, T::ZERO);
+    for_each_particle!(
+        grid,
+        (Sum(&mut grad_sum[..]), Sum(&mut grad_sq[..])),
+        |i, w: &mut Window<(Sum<'_, T::V>, Sum<'_, T>)>| {
+            let (mut gi, mut qi) = (T::V::ZERO, T::ZERO);
+            let (js, gs) = pairs.fluid.of(i);
+            for (&j, &gw) in js.iter().zip(gs) {
+                // grad W_ji = -grad W_ij
+                let g = gw * mass;
+                let q = g.length_squared();
+                gi += g;
+                qi += q;
+                let (gj, qj) = w.at(j as usize);
+                *gj -= g;
+                *qj += q;
+            }
+            let (g, q) = w.at(i);
+            *g += gi;
+            *q += qi;
+        },
+    );
+    let (grad_sum, grad_sq) = (&grad_sum[..], &grad_sq[..]);
     out.par_iter_mut()
         .enumerate()
         .with_min_len(MIN_LEN)
         .for_each(|(i, a)| {
-            let mut fluid = T::V::ZERO;
-            let mut sum_sq = T::ZERO;
-            for &gw in pairs.fluid.of(i).1 {
-                let g = gw * mass;
-                fluid += g;
-                sum_sq += g.length_squared();
-            }
+            let fluid = grad_sum[i];
             let mut wall = T::V::ZERO;
             for &gw in pairs.walls.of(i).1 {
                 wall += gw * mass;
             }
             // the walls push with 2 k_i (the mirrored pair term k_i + k_b, k_b = k_i)
-            let denom = (fluid + wall).dot(fluid + wall * T::from_f64(2.0)) + sum_sq;
+            let denom = (fluid + wall).dot(fluid + wall * T::from_f64(2.0)) + grad_sq[i];
             *a = if denom > T::ZERO && denom.is_finite() {
                 rho[i] / denom
             } else {
@@ -426,10 +516,12 @@ fn alpha<T: Real>(pairs: &Pairs<T>, mass: T, rho: &[T], out: &mut [T]) {
 }
 
 /// The density rate Drho_i/Dt = m0 sum_j (v*_i - v*_j) . grad W_ij for the predicted
-/// velocities v* = v + dt acc (walls: their prescribed velocity `wall_v`), written to `out`.
+/// velocities v* = v + dt acc (walls: their prescribed velocity `wall_v`), written to `out`;
+/// the fluid pairs' term is symmetric in i and j.
 #[allow(clippy::too_many_arguments)]
 fn density_rate<T: Real>(
     pairs: &Pairs<T>,
+    grid: &CellGrid<T>,
     mass: T,
     v: &[T::V],
     acc: &[T::V],
@@ -437,49 +529,59 @@ fn density_rate<T: Real>(
     wall_v: &[T::V],
     out: &mut [T],
 ) {
-    out.par_iter_mut()
-        .enumerate()
-        .with_min_len(MIN_LEN)
-        .for_each(|(i, d)| {
-            let vi = v[i] + acc[i] * dt;
-            let mut sum = T::ZERO;
-            let (js, gs) = pairs.fluid.of(i);
-            for (&j, &g) in js.iter().zip(gs) {
-                let j = j as usize;
-                let vj = v[j] + acc[j] * dt;
-                sum += (vi - vj).dot(g);
-            }
-            let (bs, gs) = pairs.walls.of(i);
-            for (&b, &g) in bs.iter().zip(gs) {
-                sum += (vi - wall_v[b as usize]).dot(g);
-            }
-            *d = mass * sum;
-        });
+    for_each_particle!(grid, Sum(&mut out[..]), |i, w: &mut Window<Sum<'_, T>>| {
+        let vi = v[i] + acc[i] * dt;
+        let mut sum = T::ZERO;
+        let (js, gs) = pairs.fluid.of(i);
+        for (&j, &g) in js.iter().zip(gs) {
+            let j = j as usize;
+            let t = mass * (vi - (v[j] + acc[j] * dt)).dot(g);
+            sum += t;
+            *w.at(j) += t;
+        }
+        let (bs, gs) = pairs.walls.of(i);
+        let mut walls = T::ZERO;
+        for (&b, &g) in bs.iter().zip(gs) {
+            walls += (vi - wall_v[b as usize]).dot(g);
+        }
+        *w.at(i) += sum + mass * walls;
+    },);
 }
 
 /// Adds the pressure acceleration of stiffnesses `k` (k_i = kappa_i / rho_i, module docs) to
-/// `acc`.
-fn add_pressure_acceleration<T: Real>(pairs: &Pairs<T>, mass: T, k: &[T], acc: &mut [T::V]) {
-    acc.par_iter_mut()
-        .enumerate()
-        .with_min_len(MIN_LEN)
-        .for_each(|(i, a)| {
+/// `acc`: -m0 sum_j (k_i + k_j) grad W_ij, antisymmetric in i and j.
+fn add_pressure_acceleration<T: Real>(
+    pairs: &Pairs<T>,
+    grid: &CellGrid<T>,
+    mass: T,
+    k: &[T],
+    acc: &mut [T::V],
+) {
+    for_each_particle!(
+        grid,
+        Add(&mut acc[..]),
+        |i, w: &mut Window<Add<'_, T::V>>| {
             let ki = k[i];
             let mut sum = T::V::ZERO;
             let (js, gs) = pairs.fluid.of(i);
             for (&j, &g) in js.iter().zip(gs) {
                 let kj = k[j as usize];
                 if ki + kj != T::ZERO {
-                    sum += g * (ki + kj);
+                    let t = g * (-mass * (ki + kj));
+                    sum += t;
+                    *w.at(j as usize) -= t;
                 }
             }
             if ki != T::ZERO {
+                let mut walls = T::V::ZERO;
                 for &g in pairs.walls.of(i).1 {
-                    sum += g * (ki + ki);
+                    walls += g * (ki + ki);
                 }
+                sum += walls * (-mass);
             }
-            *a += sum * (-mass);
-        });
+            *w.at(i) += sum;
+        },
+    );
 }
 
 /// The divergence solve's stiffness for one iteration: from the density rates `rate`, sets
