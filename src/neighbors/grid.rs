@@ -386,21 +386,43 @@ impl<T: Real> CellGrid<T> {
         p: T::V,
         (cx, cy): (usize, usize),
         slot: usize,
+        f: impl FnMut(usize, usize, T::V),
+    ) {
+        self.for_each_rows::<PERIODIC>(p, cx, cy, Some(slot), f);
+    }
+
+    /// The rows of the 3 x 3 block around `p` in cell (`cx`, `cy`): all three, or with
+    /// `upper = Some(slot)` the own row from the slot after `slot` and the row above (the
+    /// periodic case out of line).
+    #[inline(always)]
+    fn for_each_rows<const PERIODIC: bool>(
+        &self,
+        p: T::V,
+        cx: usize,
+        cy: usize,
+        upper: Option<usize>,
         mut f: impl FnMut(usize, usize, T::V),
     ) {
         if PERIODIC {
-            self.for_each_periodic_rows(p, cx, cy, 0, Some(slot), f);
+            let dy0 = if upper.is_some() { 0 } else { -1 };
+            self.for_each_periodic_rows(p, cx, cy, dy0, upper, f);
             return;
         }
+        debug_assert!(!self.is_periodic());
         let x0 = cx.saturating_sub(1);
         let x1 = (cx + 1).min(self.nx - 1);
-        let (s, e) = self.row_range(cy, x0, x1);
-        let s = s.max(slot + 1);
-        if s < e {
-            f(s, e, p);
-        }
-        if cy + 1 < self.ny {
-            let (s, e) = self.row_range(cy + 1, x0, x1);
+        let y0 = if upper.is_some() {
+            cy
+        } else {
+            cy.saturating_sub(1)
+        };
+        let y1 = (cy + 1).min(self.ny - 1);
+        for row in y0..=y1 {
+            let (s, e) = self.row_range(row, x0, x1);
+            let s = match upper {
+                Some(slot) if row == cy => s.max(slot + 1),
+                _ => s,
+            };
             if s < e {
                 f(s, e, p);
             }
@@ -587,27 +609,13 @@ impl<T: Real> CellGrid<T> {
     pub fn for_each_block_range<const PERIODIC: bool>(
         &self,
         p: T::V,
-        mut f: impl FnMut(usize, usize, T::V),
+        f: impl FnMut(usize, usize, T::V),
     ) {
         if self.nx == 0 {
             return;
         }
         let (cx, cy) = self.cell_coords(p);
-        if PERIODIC {
-            self.for_each_periodic_rows(p, cx, cy, -1, None, f);
-            return;
-        }
-        debug_assert!(!self.is_periodic());
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1).min(self.nx - 1);
-        let y0 = cy.saturating_sub(1);
-        let y1 = (cy + 1).min(self.ny - 1);
-        for row in y0..=y1 {
-            let (s, e) = self.row_range(row, x0, x1);
-            if s < e {
-                f(s, e, p);
-            }
-        }
+        self.for_each_rows::<PERIODIC>(p, cx, cy, None, f);
     }
 
     /// The minimum-image difference `xi - xj` across the periodic axes (plain otherwise), formed

@@ -11,4 +11,6 @@ mod strips;
 pub use grid::{CellGrid, Strip, STRIP_LEN};
 pub use lists::{NeighborLists, OVERFLOW};
 pub use query::{for_each_neighbor, for_each_neighbor_any, for_each_upper_neighbor};
-pub use strips::{for_each_strip, Add, Colour, Rows, Slab, Sum, Window, SERIAL_LEN};
+pub use strips::{
+    for_each_strip, for_each_strip_point, Add, Colour, Rows, Slab, Sum, Window, SERIAL_LEN,
+};

@@ -9,11 +9,10 @@
 //! next strip, then every odd one. Strips of one colour write into disjoint slots, so they run
 //! in parallel without locks or atomics; within a strip, points are visited in slot order.
 //! Every sum is therefore formed in an order fixed by the strips, which depend only on the point
-//! set: results are bitwise identical for any thread count (the colouring of Ihmsen et al.
-//! 2014, "SPH fluids in computer graphics", Eurographics STAR, section 5, on cell rows).
+//! set: results are bitwise identical for any thread count.
 //!
-//! Measured against the gather passes they replace (docs/performance.md): about half the
-//! kernel evaluations per step.
+//! Each pair's terms are computed once instead of once from each side; what that buys against
+//! the gather passes it replaced is measured in docs/performance.md.
 
 use super::grid::{CellGrid, Strip};
 use crate::real::Real;
@@ -252,6 +251,23 @@ struct How {
     reset: bool,
     /// One after the other on this thread.
     serial: bool,
+}
+
+/// [`for_each_strip`] point by point: `visit(i, (cx, cy), window)` for every point i of every
+/// strip of `colour`, in slot order, (cx, cy) its cell.
+pub fn for_each_strip_point<T: Real, S: Slab>(
+    grid: &CellGrid<T>,
+    colour: Colour,
+    out: S,
+    visit: &(impl Fn(usize, (usize, usize), &mut Window<S>) + Sync),
+) {
+    for_each_strip(grid, colour, out, &|strip, w| {
+        grid.for_each_cell(strip.rows, |cx, cy, slots| {
+            for i in slots {
+                visit(i, (cx, cy), w);
+            }
+        })
+    });
 }
 
 /// Tasks `tasks` of one colour over `out` (from slot `base`): `task(k)` gives a strip and its

@@ -42,8 +42,8 @@ use super::method::{restore_field, Method, Phase, SolverStats, STABILITY};
 use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{
-    for_each_neighbor_any, for_each_strip, for_each_upper_neighbor, Add, CellGrid, Colour, Sum,
-    Window,
+    for_each_neighbor_any, for_each_strip_point, for_each_upper_neighbor, Add, CellGrid, Colour,
+    Sum,
 };
 use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
@@ -438,26 +438,6 @@ impl<T: Real> Pairs<T> {
     }
 }
 
-/// Runs `visit(i, window)` for every fluid particle, strip by strip in both colours, the
-/// window over the slab `out` (an expression, evaluated anew for each colour): the half-shell
-/// products below, where each visit adds particle i's own terms and its half shell's pair
-/// terms to both sides.
-macro_rules! for_each_particle {
-    ($grid:expr, $out:expr, $visit:expr $(,)?) => {{
-        let grid: &CellGrid<_> = $grid;
-        let visit = $visit;
-        for colour in Colour::BOTH {
-            for_each_strip(grid, colour, $out, &|strip, w| {
-                grid.for_each_cell(strip.rows, |_, _, slots| {
-                    for i in slots {
-                        visit(i, w);
-                    }
-                })
-            });
-        }
-    }};
-}
-
 /// The DFSPH factor alpha_i (module docs) for every fluid particle; 0 for a particle without
 /// neighbours (nothing can compress it). `grad_sum` and `grad_sq` are scratch (the fluid
 /// pairs' sums of m grad W_ij and |m grad W_ij|^2, formed in half shells).
@@ -474,10 +454,9 @@ fn alpha<T: Real>(
     let n = rho.len();
     grad_sum.resize(n, T::V::ZERO);
     grad_sq.resize(n, T::ZERO);
-    for_each_particle!(
-        grid,
-        (Sum(&mut grad_sum[..]), Sum(&mut grad_sq[..])),
-        |i, w: &mut Window<(Sum<'_, T::V>, Sum<'_, T>)>| {
+    for colour in Colour::BOTH {
+        let out = (Sum(&mut grad_sum[..]), Sum(&mut grad_sq[..]));
+        for_each_strip_point(grid, colour, out, &|i, _, w| {
             let (mut gi, mut qi) = (T::V::ZERO, T::ZERO);
             let (js, gs) = pairs.fluid.of(i);
             for (&j, &gw) in js.iter().zip(gs) {
@@ -493,8 +472,8 @@ fn alpha<T: Real>(
             let (g, q) = w.at(i);
             *g += gi;
             *q += qi;
-        },
-    );
+        });
+    }
     let (grad_sum, grad_sq) = (&grad_sum[..], &grad_sq[..]);
     out.par_iter_mut()
         .enumerate()
@@ -529,23 +508,25 @@ fn density_rate<T: Real>(
     wall_v: &[T::V],
     out: &mut [T],
 ) {
-    for_each_particle!(grid, Sum(&mut out[..]), |i, w: &mut Window<Sum<'_, T>>| {
-        let vi = v[i] + acc[i] * dt;
-        let mut sum = T::ZERO;
-        let (js, gs) = pairs.fluid.of(i);
-        for (&j, &g) in js.iter().zip(gs) {
-            let j = j as usize;
-            let t = mass * (vi - (v[j] + acc[j] * dt)).dot(g);
-            sum += t;
-            *w.at(j) += t;
-        }
-        let (bs, gs) = pairs.walls.of(i);
-        let mut walls = T::ZERO;
-        for (&b, &g) in bs.iter().zip(gs) {
-            walls += (vi - wall_v[b as usize]).dot(g);
-        }
-        *w.at(i) += sum + mass * walls;
-    },);
+    for colour in Colour::BOTH {
+        for_each_strip_point(grid, colour, Sum(&mut out[..]), &|i, _, w| {
+            let vi = v[i] + acc[i] * dt;
+            let mut sum = T::ZERO;
+            let (js, gs) = pairs.fluid.of(i);
+            for (&j, &g) in js.iter().zip(gs) {
+                let j = j as usize;
+                let t = mass * (vi - (v[j] + acc[j] * dt)).dot(g);
+                sum += t;
+                *w.at(j) += t;
+            }
+            let (bs, gs) = pairs.walls.of(i);
+            let mut walls = T::ZERO;
+            for (&b, &g) in bs.iter().zip(gs) {
+                walls += (vi - wall_v[b as usize]).dot(g);
+            }
+            *w.at(i) += sum + mass * walls;
+        });
+    }
 }
 
 /// Adds the pressure acceleration of stiffnesses `k` (k_i = kappa_i / rho_i, module docs) to
@@ -557,10 +538,8 @@ fn add_pressure_acceleration<T: Real>(
     k: &[T],
     acc: &mut [T::V],
 ) {
-    for_each_particle!(
-        grid,
-        Add(&mut acc[..]),
-        |i, w: &mut Window<Add<'_, T::V>>| {
+    for colour in Colour::BOTH {
+        for_each_strip_point(grid, colour, Add(&mut acc[..]), &|i, _, w| {
             let ki = k[i];
             let mut sum = T::V::ZERO;
             let (js, gs) = pairs.fluid.of(i);
@@ -580,8 +559,8 @@ fn add_pressure_acceleration<T: Real>(
                 sum += walls * (-mass);
             }
             *w.at(i) += sum;
-        },
-    );
+        });
+    }
 }
 
 /// The divergence solve's stiffness for one iteration: from the density rates `rate`, sets

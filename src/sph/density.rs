@@ -2,14 +2,15 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{
-    for_each_neighbor, for_each_strip, CellGrid, Colour, NeighborLists, Rows, Sum, Window, OVERFLOW,
+    for_each_neighbor, for_each_strip_point, CellGrid, Colour, NeighborLists, Rows, Sum, Window,
+    OVERFLOW,
 };
 use crate::particles::{WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
 
 /// Density by summation: rho_i = m0 sum_j W_ij over fluid and boundary neighbours, j = i
-/// included; the fluid pairs in half shells ([`for_each_strip`]), each W_ij evaluated once for
+/// included; the fluid pairs in half shells ([`crate::neighbors::for_each_strip`]), each W_ij evaluated once for
 /// both particles. `x` are the points `grid` was built from. With `lists`, also records each
 /// particle's half-shell fluid neighbours (see [`NeighborLists`]).
 pub fn density<T: Real, K: Kernel>(
@@ -126,12 +127,8 @@ fn density_impl<T: Real, K: Kernel, const P: bool>(
     debug_assert_eq!(x.len(), grid.len());
     for colour in Colour::BOTH {
         match lists.as_deref_mut() {
-            None => for_each_strip(grid, colour, Sum(&mut *rho), &|strip, w| {
-                grid.for_each_cell(strip.rows, |cx, cy, slots| {
-                    for i in slots {
-                        visit::<T, K, _, P>(kernel, x, grid, boundary, (cx, cy), i, w);
-                    }
-                })
+            None => for_each_strip_point(grid, colour, Sum(&mut *rho), &|i, cell, w| {
+                visit::<T, K, _, P>(kernel, x, grid, boundary, cell, i, w)
             }),
             Some(l) => {
                 let out = (
@@ -147,12 +144,8 @@ fn density_impl<T: Real, K: Kernel, const P: bool>(
                         },
                     ),
                 );
-                for_each_strip(grid, colour, out, &|strip, w| {
-                    grid.for_each_cell(strip.rows, |cx, cy, slots| {
-                        for i in slots {
-                            visit::<T, K, _, P>(kernel, x, grid, boundary, (cx, cy), i, w);
-                        }
-                    })
+                for_each_strip_point(grid, colour, out, &|i, cell, w| {
+                    visit::<T, K, _, P>(kernel, x, grid, boundary, cell, i, w)
                 })
             }
         }
