@@ -242,7 +242,10 @@ fn density_and_forces_equal_direct_sums() {
 }
 
 /// Bitwise the same on 1, 2, 3 and 16 threads, on a blob of 160 x 120 points (at least 40
-/// strips of at least 256 points): the work must split, and the test checks it did.
+/// strips of at least 256 points): the work must split, and the test checks it did. Which
+/// workers steal a piece is up to the scheduler (on 2 cores, 16 fresh workers may all still be
+/// asleep for one pass), so each pool is started first and the passes are repeated, each
+/// repetition checked bitwise, until more than one worker has taken part (at most 20 times).
 #[test]
 fn half_shell_passes_are_bitwise_independent_of_threads() {
     let k = SmoothingKernel::<f64, CubicSpline>::new(H);
@@ -250,33 +253,34 @@ fn half_shell_passes_are_bitwise_independent_of_threads() {
         let b = blob(160, 120, period, false, 5);
         let n = b.x.len();
         assert!(b.grid.strips().len() >= 40);
-        let on = |threads: usize| {
+        let passes = |used: &AtomicU64| {
+            let mut rho = vec![0.0; n];
+            density(&k, MASS, &b.x, &b.grid, None, &mut rho, None);
+            let out: Vec<_> = MODES
+                .iter()
+                .map(|&m| run_forces(&k, &b, m, None, Some(used)))
+                .collect();
+            (rho, out)
+        };
+        let one = passes(&AtomicU64::new(0));
+        for threads in [2, 3, 16] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
+            pool.broadcast(|_| ());
             let used = AtomicU64::new(0);
-            let mut rho = vec![0.0; n];
-            let mut out = Vec::new();
-            pool.install(|| {
-                density(&k, MASS, &b.x, &b.grid, None, &mut rho, None);
-                for m in MODES {
-                    let (acc, drho) = run_forces(&k, &b, m, None, Some(&used));
-                    out.push((acc, drho));
+            for _ in 0..20 {
+                let many = pool.install(|| passes(&used));
+                assert!(one == many, "{period:?}: {threads} threads differ");
+                if used.load(Ordering::Relaxed).count_ones() > 1 {
+                    break;
                 }
-            });
-            (rho, out, used.load(Ordering::Relaxed).count_ones())
-        };
-        let one = on(1);
-        for threads in [2, 3, 16] {
-            let many = on(threads);
+            }
+            let workers = used.load(Ordering::Relaxed).count_ones();
             assert!(
-                many.2 > 1,
-                "{period:?}: the passes ran on one of {threads} threads"
-            );
-            assert!(
-                one.0 == many.0 && one.1 == many.1,
-                "{period:?}: {threads} threads differ"
+                workers > 1,
+                "{period:?}: 20 repetitions ran on one of {threads} threads"
             );
         }
     }
