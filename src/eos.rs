@@ -67,6 +67,11 @@ impl<T: Real> Tait<T> {
         }
     }
 
+    /// The sound speed c0 = sqrt(gamma k / rho0).
+    pub fn sound_speed(&self) -> T {
+        (self.gamma * self.stiffness * self.inv_rest_density).sqrt()
+    }
+
     /// `p`, clamped at 0 when the equation of state clamps.
     #[inline(always)]
     pub fn clamped(&self, p: T) -> T {

@@ -115,11 +115,33 @@ pub struct WallView<'a, T: Real> {
     /// Whether the walls' density mirrors the fluid's (the Adami model's, extrapolated from
     /// the fluid): density diffusion then runs over fluid-wall pairs too.
     pub mirrored: bool,
+    /// The acoustic wall pressure of the pressure force (the Adami model's; None here, set by
+    /// the force phase, which knows the equation of state): see [`WallImpedance`].
+    pub impedance: Option<WallImpedance<T>>,
     /// The boundary's own grid.
     pub grid: &'a CellGrid<T>,
     /// The boundary's bounding box grown by the support radius: a fluid particle outside it
     /// has no boundary neighbour.
     pub reach: Aabb<T>,
+}
+
+/// The pressure a fluid particle moving at u towards a rigid wall meets there, beyond the
+/// extrapolated one: the linearised Riemann problem between the fluid's state and its mirror
+/// image behind the wall (normal velocity reversed) has the contact pressure
+/// p* = (p_i + p_b) / 2 + rho_i rho_b c0 (2 u) / (rho_i + rho_b) (Toro 2009, "Riemann Solvers
+/// and Numerical Methods for Fluid Dynamics", section 9.3; the wall state of Zhang, Hu & Adams
+/// 2017, "A weakly compressible SPH method based on a low-dissipation Riemann solver",
+/// J. Comput. Phys. 335), the water-hammer pressure rho c0 u of Joukowsky for a fluid at rest
+/// on either side. Its part beyond p_i and p_b is dissipative (it opposes the normal
+/// velocity), and dissipation is what the extrapolated wall pressure needs: it is not the
+/// gradient of an energy, and on its own it pumps energy into a tank at rest.
+#[derive(Clone, Copy, Debug)]
+pub struct WallImpedance<T: Real> {
+    /// The sound speed c0.
+    pub sound_speed: T,
+    /// Whether the pair's pressure is clamped at >= 0 (the equation of state clamps: a wall
+    /// then never pulls the fluid, however fast it leaves).
+    pub clamp: bool,
 }
 
 impl<T: Real> WallView<'_, T> {
@@ -351,6 +373,7 @@ impl<T: Real> Walls<T> {
             vel: &self.v_motion,
             viscous: self.viscous,
             mirrored: self.mirrored,
+            impedance: None,
             grid: &self.grid,
             reach: self.reach,
         })

@@ -20,7 +20,9 @@
 //! pair function (added per pair instead of summed per kind and scaled), and the dfsph runs
 //! when DFSPH's pair lists and solve products went to half shells too, and once more when
 //! DFSPH's walls began to extrapolate the fluid's stiffness with a hydrostatic offset instead of
-//! mirroring each particle's own (a resting tank now settles). They are not a statement that the results are right (the
+//! mirroring each particle's own (a resting tank now settles), and the wcsph runs with Adami walls
+//! when their pairs began to carry the acoustic contact pressure (particles.rs, WallImpedance:
+//! a tank at rest no longer gains energy). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -275,16 +277,16 @@ fn scenes() -> Vec<(String, String, Scene)> {
 const EXPECTED: &[(&str, &str, u64)] = &[
     ("wcsph/cubic_spline/summation", "f64", 0x8a17db4c1ad7b144),
     ("wcsph/cubic_spline/summation", "f32", 0x7ca8ba85aa590d33),
-    ("wcsph/cubic_spline/adami", "f64", 0xabd74d5240ce79a5),
-    ("wcsph/cubic_spline/adami", "f32", 0x6093d5ce26d0d42f),
+    ("wcsph/cubic_spline/adami", "f64", 0xf163c07935b86daa),
+    ("wcsph/cubic_spline/adami", "f32", 0x17547d7d002a9f2a),
     ("wcsph/wendland_c2/summation", "f64", 0xd7ea533b2c135f91),
     ("wcsph/wendland_c2/summation", "f32", 0x35fd5f10afdb7085),
-    ("wcsph/wendland_c2/adami", "f64", 0xe3e3fe96f03bfb09),
-    ("wcsph/wendland_c2/adami", "f32", 0xc35727e5a610a2cb),
+    ("wcsph/wendland_c2/adami", "f64", 0x284b7eb699216edc),
+    ("wcsph/wendland_c2/adami", "f32", 0x082cd11f03b1faac),
     ("wcsph/quintic_spline/summation", "f64", 0xcca94af030222913),
     ("wcsph/quintic_spline/summation", "f32", 0xdfb73d92c1df4352),
-    ("wcsph/quintic_spline/adami", "f64", 0x458c8fa3f51a8e57),
-    ("wcsph/quintic_spline/adami", "f32", 0x19b2e4b8e0858203),
+    ("wcsph/quintic_spline/adami", "f64", 0xcff61f99a3c0f66d),
+    ("wcsph/quintic_spline/adami", "f32", 0xc040f6e860883b70),
     (
         "delta_sph/cubic_spline/summation",
         "f64",
@@ -325,14 +327,14 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/quintic_spline/summation", "f32", 0xe74a28caf72f3e21),
     ("dfsph/quintic_spline/adami", "f64", 0x34a20a06b1c17f59),
     ("dfsph/quintic_spline/adami", "f32", 0x2da567283ff8a297),
-    ("wcsph/adaptive", "f64", 0x14d46065685249eb),
-    ("wcsph/adaptive", "f32", 0xc631c15796863c90),
+    ("wcsph/adaptive", "f64", 0x21b65ac43bdc558d),
+    ("wcsph/adaptive", "f32", 0xea8d6b25f80a1e71),
     ("delta_sph/adaptive", "f64", 0x5e7cef5c4a287913),
     ("delta_sph/adaptive", "f32", 0x791e745d5a98bf61),
     ("dfsph/adaptive", "f64", 0xb287ca2534766377),
     ("dfsph/adaptive", "f32", 0x6ea14d86af8764fb),
-    ("wcsph/periodic-shifting", "f64", 0xfdf058dbbbe6b2a7),
-    ("wcsph/periodic-shifting", "f32", 0xd009b47671825f79),
+    ("wcsph/periodic-shifting", "f64", 0xdc3d79a8d9302c12),
+    ("wcsph/periodic-shifting", "f32", 0x53258002e7ca4c32),
     ("delta_sph/periodic-shifting", "f64", 0x8497600a98b84f7b),
     ("delta_sph/periodic-shifting", "f32", 0x8339d5d3006bf7e3),
     (
@@ -348,12 +350,12 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "wcsph/free-slip-unclamped-background",
         "f64",
-        0xd73064b5cbacd21a,
+        0x4e4658cd37d5e73d,
     ),
     (
         "wcsph/free-slip-unclamped-background",
         "f32",
-        0xf35de460736394c2,
+        0xfff38bcc5710bbac,
     ),
     ("dfsph/moving-walls", "f64", 0x1ce0ba56748004ae),
     ("dfsph/moving-walls", "f32", 0xd4270fce941af481),

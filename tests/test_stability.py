@@ -86,11 +86,11 @@ def energy_scale(w: sloshy.SphWorld, depth: float = FLUID_H) -> float:
     return w.mass * G * depth * w.n_fluid
 
 
-def inside_walls(w: sloshy.SphWorld) -> bool:
+def inside_walls(w: sloshy.SphWorld, layers: int = LAYERS) -> bool:
     """All fluid strictly inside the centre line of the innermost wall row of the world's tank
-    (its domain): a particle beyond it has gone into the wall."""
+    (its domain, `layers` thick): a particle beyond it has gone into the wall."""
     x0, y0, x1, y1 = w.domain
-    m = (LAYERS - 0.5) * DX
+    m = (layers - 0.5) * w.spacing
     x = w.positions
     return bool(
         ((x[:, 0] > x0 + m) & (x[:, 0] < x1 - m) & (x[:, 1] > y0 + m) & (x[:, 1] < y1 - m)).all()
@@ -537,7 +537,7 @@ def _rest_in_tank(w: sloshy.SphWorld, steps: int, depth: float) -> np.ndarray:
         w.step(1000)
         x = w.positions
         assert w.n_fluid == n and x.shape == (n, 2) and np.isfinite(x).all(), w.steps
-        assert inside_walls(w), w.steps
+        assert inside_walls(w, scenes.default_wall_layers(w)), w.steps
         assert min_wall_distance(w) > 0.5 * DX, w.steps
         ke.append(w.kinetic_energy() / scale)
     return np.array(ke)
@@ -556,7 +556,7 @@ def _assert_settled(w: sloshy.SphWorld, ke: np.ndarray, depth: float) -> None:
     chunks = np.arange(len(ke))[19:]
     trend = np.polyfit(chunks, np.log(ke[19:]), 1)[0] * (chunks[-1] - chunks[0])
     assert trend < np.log(2), (trend, ke)
-    top = LAYERS * DX + depth - DX / 2
+    top = scenes.default_wall_layers(w) * DX + depth - DX / 2
     assert w.positions[:, 1].max() < top + DX / 2
 
 
@@ -573,22 +573,28 @@ RESTING = [
     # DFSPH's walls extrapolate the fluid's stiffness (src/solver/dfsph.rs): with each
     # particle's own mirrored it kept ~5e-3 m g H per particle circulating for good
     pytest.param("dfsph", "f64", {}, 100_000, id="dfsph-100k"),
+    # Adami walls: their extrapolated pressure is not the gradient of an energy, and without
+    # the acoustic contact pressure (particles.rs, WallImpedance) this tank gained energy at
+    # h = dx from 1.5e-5 to 7e-2 m g H per particle in 10 s, no-slip or free-slip, and at
+    # h = 1.3 dx diverged at 22 s with free-slip walls; the issue asks for both slips at both
+    # smoothing lengths, with the scene's default wall layers (2, then 3)
+    *(
+        pytest.param(
+            "wcsph",
+            "f64",
+            {"wall_model": "adami", "wall_slip": slip, "h": h, "spacing": DX},
+            100_000,
+            id=f"adami-{slip}-h{h / DX:g}dx-100k",
+        )
+        for h in (DX, 1.3 * DX)
+        for slip in ("no-slip", "free-slip")
+    ),
     pytest.param(
-        "wcsph",
+        "delta_sph",
         "f64",
-        {"wall_model": "adami"},
-        20_000,
-        id="adami-walls-20k",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="library bug: WCSPH with Adami walls at h = dx gains energy in a resting "
-            "tank (48 particles, c0 = 77 from the scene: 1.5e-5 to 7e-2 m g H per particle in "
-            "10 s; at h = 1.3 dx it holds 50 s with no-slip walls and diverges at 22 s with "
-            "free-slip ones). With summation density the walls' pressure must come from their "
-            "own summation density for the pair force to be the gradient of an energy (the "
-            "summation walls: stable); Adami's extrapolated pressure is not, and at h = dx "
-            "nothing dissipates what it puts in",
-        ),
+        {"wall_model": "adami", "wall_slip": "free-slip"},
+        100_000,
+        id="delta_sph-adami-free-slip-100k",
     ),
 ]
 

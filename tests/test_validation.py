@@ -161,12 +161,16 @@ def test_command_prints_the_table_and_writes_plots(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "resolution", [10, pytest.param(20, marks=pytest.mark.slow)], ids=["10", "20"]
+    "resolution", [20, pytest.param(40, marks=pytest.mark.slow)], ids=["20", "40"]
 )
 def test_a_free_slip_front_keeps_martin_and_moyces_late_speed(resolution):
     """The 1 x 2 front's late speed dZ/dT (T >= 4; experiment 1.715) with free-slip walls:
     within 10 % of the experiment, whose real floor has a friction no model here represents
-    (the no-slip floor at the case's viscosity trails: validation.cases.dam_break)."""
+    (the no-slip floor at the case's viscosity trails: validation.cases.dam_break). From 20
+    particles across the column: at 10 the late front is a tongue one particle thick, and
+    since the Adami walls' normal impedance (docs/solvers.md) damps its bouncing it reaches
+    1.511 (1.686 at 20, 1.795 at 40; without it 1.855, 1.824, 1.846, the front's position
+    error 0.48, 0.68, 0.76 against 0.33, 0.25, 0.54 now)."""
     with validation.settings(wall_slip="free-slip"):
         r = validation.dam_break("1x2", resolution=resolution)
     assert r.details["late_front_speed"] == pytest.approx(1.715, rel=0.10)

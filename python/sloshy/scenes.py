@@ -218,12 +218,24 @@ def hydrostatic_tank(
 #: delta-SPH at c0 = 125 and 980, is refused in every scene by the pre-flight check
 #: kernel_resolution: it sums a lattice 3.8 % off below h = 1.5 dx.)
 TANK_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
-    ("wcsph", None, None): (
-        "wcsph's summation density scatters particle pressures: measured at c0 = 125, 2.1 to "
-        "9.5 % RMS off rho0 g (H - y) and the floor 2.7 to 21 % off with summation walls, and "
-        "with Adami walls the kinetic energy grows to 7e-3 to 1.4e-2 m g H per particle; use "
-        'solver="delta_sph" (the scene\'s default)'
+    ("wcsph", "summation", None): (
+        "wcsph's summation density with summation walls scatters particle pressures: measured "
+        "at c0 = 125 after 20 s, 2.2 to 9.4 % RMS off rho0 g (H - y) and the floor 2.9 to 21 % "
+        'off; use solver="delta_sph" (the scene\'s default), or wall_model="adami" with '
+        'kernel="quintic_spline" (1.0 % RMS)'
     ),
+    **{
+        ("wcsph", "adami", kernel): (
+            f"wcsph's summation density with Adami walls and the {name} scatters particle "
+            f"pressures: measured at c0 = 125 after 20 s, {rms} % RMS off rho0 g (H - y) and "
+            f'the floor {floor} % off; use solver="delta_sph" (the scene\'s default), or '
+            'kernel="quintic_spline" (1.0 % RMS)'
+        )
+        for kernel, name, rms, floor in (
+            ("cubic_spline", "cubic spline", 3.3, 2.3),
+            ("wendland_c2", "Wendland C2 kernel", 4.2, 6.5),
+        )
+    },
     ("dfsph", None, None): (
         "dfsph's pressure is only what keeps each step's density within its tolerance band, "
         "not the hydrostatic field: measured after 20 s, 20 to 42 % RMS off rho0 g (H - y), "

@@ -55,7 +55,15 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
     /// The pressure force and viscosity; the density rate follows once the new velocities
     /// are known ([`Method::advance`]).
     fn forces(&mut self, ph: &mut Phase<'_, T, K>) {
-        ph.force_pass(ForceMode::Pressure, &mut [], false);
+        // no wall impedance: the density diffusion over fluid-wall pairs already dissipates
+        // (see Phase::force_pass)
+        ph.force_pass(
+            ForceMode::Pressure {
+                wall_impedance: false,
+            },
+            &mut [],
+            false,
+        );
         if ph.params.particle_shifting > 0.0 {
             self.grad_rho.resize(ph.fluid.len(), T::V::ZERO);
             sph::density_gradient(

@@ -9,7 +9,7 @@ use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::{Params, WallModel};
-use crate::particles::{Fluid, Walls};
+use crate::particles::{Fluid, WallImpedance, WallView, Walls};
 use crate::real::Real;
 use crate::sph::{self, ForceMode, Shifting};
 use std::sync::atomic::AtomicU64;
@@ -142,6 +142,26 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
     /// [`ForceMode::Continuity`]). The neighbour lists are read when the density pass recorded
     /// them.
     pub fn force_pass(&mut self, mode: ForceMode<T>, rate: &mut [T], lists_recorded: bool) {
+        // Adami walls' pressure is extrapolated from the fluid's, a force that is not the
+        // gradient of an energy: in WCSPH's tank at rest it pumped the kinetic energy from
+        // 1.5e-5 to 7e-2 m g H per particle in 10 s. Where the mode asks, their pairs carry
+        // the acoustic contact pressure (`WallImpedance`), which dissipates it. Summation
+        // walls' pressure is their own state's (conservative); delta-SPH's density diffusion
+        // runs over Adami walls' pairs and dissipates there (measured stable without it, and
+        // with it the impact case's wall pressure error rose from 0.104 to 0.268: the damper
+        // stops the wave that the fluid's compression should)
+        let wants = matches!(
+            mode,
+            ForceMode::Pressure {
+                wall_impedance: true
+            }
+        );
+        let adami = self.params.wall_model == WallModel::Adami;
+        let impedance = (wants && adami).then(|| WallImpedance {
+            sound_speed: self.eos.sound_speed(),
+            clamp: self.eos.clamp,
+        });
+        let walls = self.walls.view().map(|w| WallView { impedance, ..w });
         sph::forces(
             self.kernel,
             self.mass,
@@ -150,7 +170,7 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             self.params.viscosity_form,
             mode,
             self.fluid.view(self.grid),
-            self.walls.view(),
+            walls,
             (self.params.neighbor_lists && lists_recorded).then_some(&*self.lists),
             self.acc,
             rate,

@@ -26,7 +26,15 @@ impl<T: Real, K: Kernel> Method<T, K> for Wcsph<T> {
     }
 
     fn forces(&mut self, ph: &mut Phase<'_, T, K>) {
-        ph.force_pass(ForceMode::Pressure, &mut [], true);
+        // summation density leaves nothing to dissipate what Adami walls' extrapolated
+        // pressure pumps into a fluid at rest: their pairs carry the acoustic contact pressure
+        ph.force_pass(
+            ForceMode::Pressure {
+                wall_impedance: true,
+            },
+            &mut [],
+            true,
+        );
     }
 
     /// Courant number 1, diffusion number 1/4, force displacement h / 2 (the general

@@ -11,15 +11,20 @@ use super::continuity::Diffusion;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor, for_each_strip, Colour, NeighborLists, Sum, Window};
 use crate::params::ViscosityForm;
-use crate::particles::{FluidView, WallView};
+use crate::particles::{FluidView, WallImpedance, WallView};
 use crate::real::{Real, Vector};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// What the force pass computes besides the body force and viscosity.
 #[derive(Clone, Copy, Debug)]
 pub enum ForceMode<T: Real> {
-    /// The pressure force (WCSPH with summation density).
-    Pressure,
+    /// The pressure force; with `wall_impedance`, the Adami walls' pairs carry the acoustic
+    /// contact pressure (see [`crate::particles::WallImpedance`]; the walls' view must hold
+    /// it: [`crate::solver::Phase::force_pass`] puts it there).
+    Pressure {
+        /// Whether the walls' view's impedance is applied.
+        wall_impedance: bool,
+    },
     /// No pressure force: only the density rate of the continuity equation with density
     /// diffusion (delta-SPH's pass after the velocity update; pass nu = 0 and g = 0 for it
     /// to compute nothing else).
@@ -84,7 +89,7 @@ pub fn forces<T: Real, K: Kernel>(
     macro_rules! by_mode {
         ($v:literal, $s:literal, $p:literal) => {
             match mode {
-                ForceMode::Pressure => go!($v, $s, $p, true, false),
+                ForceMode::Pressure { .. } => go!($v, $s, $p, true, false),
                 ForceMode::Continuity(_) => go!($v, $s, $p, false, true),
                 ForceMode::NoPressure => go!($v, $s, $p, false, false),
             }
@@ -190,6 +195,7 @@ fn forces_impl<
         const PRESSURE: bool,
         const CONT: bool,
         const DIFFUSE: bool,
+        const IMPEDANCE: bool,
     >(
         kernel: &SmoothingKernel<T, K>,
         c: &Constants<T>,
@@ -197,6 +203,7 @@ fn forces_impl<
         r2: T,
         (pr_i, rho_i, vi): (T, T, T::V),
         j: Neighbor<T>,
+        wall: Option<(WallImpedance<T>, T::V)>,
     ) -> PairTerms<T> {
         let mut t = PairTerms {
             acc_i: T::V::ZERO,
@@ -229,7 +236,16 @@ fn forces_impl<
             dw / r
         };
         if PRESSURE {
-            let fp = xij * (-c.mass * (pr_i + j.pr) * dw_r);
+            let mut ps = pr_i + j.pr;
+            if let Some((z, n)) = wall.filter(|_| IMPEDANCE) {
+                // 2 (p* - (p_i + p_b) / 2) / (rho_i rho_b), u the speed into the wall
+                let u = (vi - j.v_real).dot(n);
+                ps += T::from_f64(4.0) * z.sound_speed * u / (rho_i + rho_j);
+                if z.clamp {
+                    ps = ps.max(T::ZERO);
+                }
+            }
+            let fp = xij * (-c.mass * ps * dw_r);
             t.acc_i += fp;
             t.acc_j -= fp;
         }
@@ -262,6 +278,19 @@ fn forces_impl<
         (kernel, c, b, xi, own): WallArgs<'_, T, K>,
     ) -> (T::V, T) {
         let (mut a, mut d) = (T::V::ZERO, T::ZERO);
+        let impedance = b.impedance.filter(|_| PRESSURE);
+        // the wall's normal at i, into the wall: the direction of sum_b grad_i W_ib
+        let impedance = impedance.and_then(|z| {
+            let mut g = T::V::ZERO;
+            for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |_, xij, r2| {
+                if r2 > T::ZERO {
+                    let r = r2.sqrt();
+                    g += xij * (kernel.dw_dr(r) / r);
+                }
+            });
+            let len = g.length_squared().sqrt();
+            (len > T::ZERO).then(|| (z, g * (T::ONE / len)))
+        });
         for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
             let nb = Neighbor {
                 pr: b.pr[k],
@@ -269,9 +298,15 @@ fn forces_impl<
                 v: b.v[k],
                 v_real: b.vel[k],
             };
-            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE>(
-                kernel, c, xij, r2, own, nb,
-            );
+            let t = if impedance.is_some() {
+                pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE, true>(
+                    kernel, c, xij, r2, own, nb, impedance,
+                )
+            } else {
+                pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE, false>(
+                    kernel, c, xij, r2, own, nb, None,
+                )
+            };
             a += t.acc_i;
             d += t.drho_i;
         });
@@ -291,8 +326,8 @@ fn forces_impl<
                 v: fluid.v[j],
                 v_real: fluid.v[j],
             };
-            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT>(
-                kernel, &c, xij, r2, own, nb,
+            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT, false>(
+                kernel, &c, xij, r2, own, nb, None,
             );
             a += t.acc_i;
             let (aj, dj) = w.at(j);

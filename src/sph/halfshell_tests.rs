@@ -82,8 +82,18 @@ const G: DVec2 = DVec2::new(0.0, -9.8);
 
 /// Every force mode, with the seed's viscosity form once.
 const MODES: [(ForceMode<f64>, ViscosityForm); 4] = [
-    (ForceMode::Pressure, ViscosityForm::Symmetric),
-    (ForceMode::Pressure, ViscosityForm::Seed),
+    (
+        ForceMode::Pressure {
+            wall_impedance: false,
+        },
+        ViscosityForm::Symmetric,
+    ),
+    (
+        ForceMode::Pressure {
+            wall_impedance: false,
+        },
+        ViscosityForm::Seed,
+    ),
     (
         ForceMode::Continuity(Diffusion {
             scale: 2.0 * 0.1 * H * 50.0 * MASS,
@@ -206,7 +216,7 @@ fn density_and_forces_equal_direct_sums() {
                     a += visc;
                     abs_a += visc.length();
                     match mode {
-                        ForceMode::Pressure => {
+                        ForceMode::Pressure { .. } => {
                             let fp = xij * (mass * (b.pr[i] + b.pr[j]) * dw_r);
                             a -= fp;
                             abs_a += fp.length();

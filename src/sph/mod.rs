@@ -15,6 +15,8 @@ pub mod shifting;
 
 #[cfg(test)]
 mod halfshell_tests;
+#[cfg(test)]
+mod impedance_tests;
 
 pub use continuity::{advance_density, density_gradient, Diffusion};
 pub use density::density;
