@@ -22,7 +22,8 @@
 //! DFSPH's walls began to extrapolate the fluid's stiffness with a hydrostatic offset instead of
 //! mirroring each particle's own (a resting tank now settles), and the wcsph runs with Adami walls
 //! when their pairs began to carry the acoustic contact pressure (particles.rs, WallImpedance:
-//! a tank at rest no longer gains energy). They are not a statement that the results are right (the
+//! a tank at rest no longer gains energy), and the dfsph runs when its Jacobi iterations were
+//! relaxed (omega = 1/2) towards rho0 instead of rho0 (1 + tol). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -315,24 +316,24 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ),
     ("delta_sph/quintic_spline/adami", "f64", 0x898473925e5c68d6),
     ("delta_sph/quintic_spline/adami", "f32", 0xed059f5d790985da),
-    ("dfsph/cubic_spline/summation", "f64", 0x32f5e7dd745d5750),
-    ("dfsph/cubic_spline/summation", "f32", 0x8498c6cfe1fcd61f),
-    ("dfsph/cubic_spline/adami", "f64", 0x4b91d4dfcb09c1e9),
-    ("dfsph/cubic_spline/adami", "f32", 0xa7f60eff5cec1bf4),
-    ("dfsph/wendland_c2/summation", "f64", 0x0172e2b3252675bb),
-    ("dfsph/wendland_c2/summation", "f32", 0x96c74a7e4750c6d8),
-    ("dfsph/wendland_c2/adami", "f64", 0xe5518fef4428e13a),
-    ("dfsph/wendland_c2/adami", "f32", 0x03d2346e3da56129),
-    ("dfsph/quintic_spline/summation", "f64", 0xc9389946cf708215),
-    ("dfsph/quintic_spline/summation", "f32", 0xe74a28caf72f3e21),
-    ("dfsph/quintic_spline/adami", "f64", 0x34a20a06b1c17f59),
-    ("dfsph/quintic_spline/adami", "f32", 0x2da567283ff8a297),
+    ("dfsph/cubic_spline/summation", "f64", 0xb1ed4f428fb7e650),
+    ("dfsph/cubic_spline/summation", "f32", 0x532a90e74a802c16),
+    ("dfsph/cubic_spline/adami", "f64", 0xcfb4f1d8e1786fff),
+    ("dfsph/cubic_spline/adami", "f32", 0xcdf78c41984ffec8),
+    ("dfsph/wendland_c2/summation", "f64", 0xefb3e92de1a80253),
+    ("dfsph/wendland_c2/summation", "f32", 0xeed281ac5df396e4),
+    ("dfsph/wendland_c2/adami", "f64", 0xc02f8bb115999e7a),
+    ("dfsph/wendland_c2/adami", "f32", 0xcb2db59c367f816b),
+    ("dfsph/quintic_spline/summation", "f64", 0xb1a468683be16332),
+    ("dfsph/quintic_spline/summation", "f32", 0xa387a1c9c48a12eb),
+    ("dfsph/quintic_spline/adami", "f64", 0xf7932e55b7aa6ece),
+    ("dfsph/quintic_spline/adami", "f32", 0x8707a5df7f59829d),
     ("wcsph/adaptive", "f64", 0x21b65ac43bdc558d),
     ("wcsph/adaptive", "f32", 0xea8d6b25f80a1e71),
     ("delta_sph/adaptive", "f64", 0x5e7cef5c4a287913),
     ("delta_sph/adaptive", "f32", 0x791e745d5a98bf61),
-    ("dfsph/adaptive", "f64", 0xb287ca2534766377),
-    ("dfsph/adaptive", "f32", 0x6ea14d86af8764fb),
+    ("dfsph/adaptive", "f64", 0x9db43022ac264a06),
+    ("dfsph/adaptive", "f32", 0xc6d83ca61b30e478),
     ("wcsph/periodic-shifting", "f64", 0xdc3d79a8d9302c12),
     ("wcsph/periodic-shifting", "f32", 0x53258002e7ca4c32),
     ("delta_sph/periodic-shifting", "f64", 0x8497600a98b84f7b),
@@ -357,8 +358,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "f32",
         0xfff38bcc5710bbac,
     ),
-    ("dfsph/moving-walls", "f64", 0x1ce0ba56748004ae),
-    ("dfsph/moving-walls", "f32", 0xd4270fce941af481),
+    ("dfsph/moving-walls", "f64", 0x3ae230a1ca39e366),
+    ("dfsph/moving-walls", "f32", 0x648482d0f8d8b6ed),
     ("delta_sph/moving-walls-inviscid", "f64", 0x2166235f94932b0c),
     ("delta_sph/moving-walls-inviscid", "f32", 0x720e2b5e12540324),
     (
@@ -374,12 +375,12 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f64",
-        0x5705d4ecda313a7b,
+        0x2be804f61eff20b6,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f32",
-        0x5f7b1abd9b66cd3a,
+        0x1601218154e6c417,
     ),
     ("wcsph/neighbor-lists", "f64", 0x8a17db4c1ad7b144),
     ("wcsph/neighbor-lists", "f32", 0x7ca8ba85aa590d33),

@@ -573,6 +573,16 @@ RESTING = [
     # DFSPH's walls extrapolate the fluid's stiffness (src/solver/dfsph.rs): with each
     # particle's own mirrored it kept ~5e-3 m g H per particle circulating for good
     pytest.param("dfsph", "f64", {}, 100_000, id="dfsph-100k"),
+    # more neighbours: with unrelaxed Jacobi iterations (src/solver/dfsph.rs) these diverged
+    # within 0.8 s (h = 1.3 dx, 36 particles) and 1.1 s (Wendland C2, h = 1.5 dx)
+    pytest.param("dfsph", "f64", {"h": 1.3 * DX, "spacing": DX}, 100_000, id="dfsph-h1.3dx-100k"),
+    pytest.param(
+        "dfsph",
+        "f64",
+        {"kernel": "wendland_c2", "h": 1.5 * DX, "spacing": DX},
+        100_000,
+        id="dfsph-wendland-h1.5dx-100k",
+    ),
     # Adami walls: their extrapolated pressure is not the gradient of an energy, and without
     # the acoustic contact pressure (particles.rs, WallImpedance) this tank gained energy at
     # h = dx from 1.5e-5 to 7e-2 m g H per particle in 10 s, no-slip or free-slip, and at
@@ -619,6 +629,30 @@ def test_resting_tank_stays_at_rest(solver, precision, extra, steps):
     )
     ke = _rest_in_tank(w, steps, depth)
     _assert_settled(w, ke, depth)
+
+
+def test_dfsph_relieves_an_over_pressure():
+    """DFSPH's density solve only adds compression-correcting stiffness within a step (kappa
+    >= 0); what relieves a pressure above what the fluid needs is the warm start, which
+    carries half of the last step's into the next. A settled tank (the 48-particle tank, 20 s)
+    given ten times its stiffness: the pressure must fall back to the settled field (RMS
+    within 1 % of its largest value after 1,000 steps, 0.5 s) without stirring the fluid
+    (kinetic energy below 1e-4 m g H per particle throughout, the tank-at-rest criterion): a
+    solve that kept an over-push (the full warm start) would hold it for good."""
+    width, height, depth = TANK
+    w = scenes.hydrostatic_tank(
+        width, height, depth, ramp_time=1.0, solver="dfsph", wall_model="summation",
+        preflight="off",
+    )  # fmt: skip
+    w.step(40_000)
+    settled = w.pressures
+    w.set_solver_state({"stiffness": 10.0 * np.asarray(w.solver_state()["stiffness"])})
+    scale = energy_scale(w, depth)
+    for _ in range(100):
+        w.step(10)
+        assert w.kinetic_energy() / scale < 1e-4, w.steps
+    rms = np.sqrt(np.mean((w.pressures - settled) ** 2))
+    assert rms < 0.01 * settled.max(), rms / settled.max()
 
 
 @pytest.mark.slow

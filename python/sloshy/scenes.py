@@ -237,10 +237,10 @@ TANK_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
         )
     },
     ("dfsph", None, None): (
-        "dfsph's pressure is only what keeps each step's density within its tolerance band, "
-        "not the hydrostatic field: measured after 20 s, 20 to 42 % RMS off rho0 g (H - y), "
-        "the floor row 5 to 40 % off, and the kinetic energy (falling) still 1e-4 to 2e-3 m g "
-        "H per particle over the second half; use "
+        "dfsph's pressure is only what keeps each step's density from compressing, not the "
+        "hydrostatic field: measured after 20 s, 4.6 to 14 % RMS off rho0 g (H - y), the "
+        "floor row 0.6 to 9 % off, and the kinetic energy (falling) still 2e-4 to 2e-3 m g H "
+        "per particle over the second half; use "
         'solver="delta_sph" (the scene\'s default)'
     ),
 }

@@ -174,8 +174,8 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     Default "fixed".
 ///   dt_safety: safety factor of the adaptive time step, in (0, 10]. Default 1.
 ///   density_diffusion: delta of delta_sph, in [0, 1]. Default 0.1 (Molteni & Colagrossi 2009).
-///   density_tolerance: dfsph's tolerated relative compression: each solve corrects what
-///     exceeds it until the mean excess is below it. Default 0.001.
+///   density_tolerance: dfsph's tolerated relative compression: the density solve iterates
+///     until the mean compression, mean max(rho* - rho0, 0) / rho0, is below it. Default 0.001.
 ///   max_iterations: dfsph's iterations per solve at most. Default 100.
 ///   preflight: what the checks before the first step (after any change) do with a problem
 ///     (close or coincident particles, fluid in walls, a fixed dt above a stability limit):

@@ -32,15 +32,24 @@
 //! the update exact for particle i when its neighbours' stiffness is held fixed (Bender &
 //! Koschier 2017, eq. 8-10).
 //! Only compression is corrected (kappa >= 0), so free surfaces need no special treatment.
-//! Each particle is corrected to rho0 (1 + density_tolerance), not below, and the density
-//! solve iterates until the mean compression of the prediction, mean max(rho*_i - rho0, 0) /
-//! rho0, is within density_tolerance (what solver_stats reports): a sheared lattice's
-//! summation density scatters by about 0.1 % with no compression at all, which pressure
-//! should not fight, while the mean is what the tolerance promises. (It used to stop on the
-//! mean excess over rho0 (1 + tol), or when an iteration gained under 1 %: measured, that left
-//! 0.17 % mean compression in the seed's dam break, the validation tank 33-39 % off its
-//! hydrostatic pressure, and the dam break at 30 particles per width left its tank; now 2.5 %
-//! and 2.9 % at 20 and 10 rows, and the dam break runs, at 2.5 to 4 times the iterations.)
+//! Each iteration is a relaxed Jacobi step towards rho0: the update above times
+//! [`RELAXATION`] = 1/2, as the relaxed Jacobi of implicit incompressible SPH (Ihmsen et al.
+//! 2014, "Implicit incompressible SPH", IEEE TVCG 20, omega = 0.5); the density solve iterates
+//! until the mean compression of the prediction, mean max(rho*_i - rho0, 0) / rho0, is within
+//! density_tolerance (what solver_stats reports). The full update over-corrects where a
+//! particle has many neighbours: a 6 x 6 tank filled 3 deep at h = 1.3 dx (36 particles, each
+//! within reach of a wall) diverged within 0.8 s, and the Wendland kernel at h = 1.5 dx within
+//! 1.1 s; relaxed, both settle (kinetic energy below 1e-13 m g H per particle after 50 s).
+//! Each particle used to be corrected only to rho0 (1 + density_tolerance), a dead band kept
+//! against the channel flows' summation-density scatter (DFSPH now refuses those: they need
+//! tension). At rest under gravity every particle then sat at the band's edge, the mean
+//! compression reached the tolerance only from above, and without the warm start's overshoot
+//! every step ran to max_iterations; with the full update towards rho0 instead, the tanks
+//! above diverged sooner. Relaxed and towards rho0, the small tank converges in the
+//! two-iteration minimum with 1e-5 mean compression, and the built-in tank (24 x 16, 8 deep,
+//! 20 s) is 4.6 to 14 % RMS off the hydrostatic pressure (it was 20 to 42 %). (Earlier still
+//! the solve stopped on the mean excess over the band, or when an iteration gained under 1 %:
+//! that left 0.17 % mean compression in the seed's dam break.)
 //! The density solve starts from half the previous step's pressure (warm start, Bender &
 //! Koschier 2017; the half as in their implementation, measured here: the full pressure
 //! over-corrects and oscillates): a resting column then keeps most of its hydrostatic pressure
@@ -64,6 +73,9 @@ use std::ops::Range;
 
 /// DFSPH's density solve runs at least this many iterations per step.
 const MIN_DENSITY_ITERATIONS: u32 = 2;
+
+/// The relaxation omega of both solves' Jacobi iterations (module docs).
+const RELAXATION: f64 = 0.5;
 
 /// DFSPH's per-particle state and scratch (grid order). The stiffness it carries from step to
 /// step (k = kappa / rho, the warm start) is kept in the fluid's `pr`.
@@ -210,11 +222,6 @@ impl<T: Real> Dfsph<T> {
         let rho0 = T::from_f64(ph.lattice_density);
         let tol = ph.params.density_tolerance;
         let max_it = ph.params.max_iterations;
-        // the density solve corrects only what exceeds the tolerance: a sheared lattice's
-        // summation density wanders by ~0.1 % with no compression at all, and fighting that
-        // with kappa ~ 1 / dt^2 drove spurious flow in the channel cases (measured: Poiseuille
-        // 51 % -> 12 % error at 10 rows, adaptive dt)
-        let target = rho0 * T::from_f64(1.0 + tol);
         let dt = ph.dt;
         let st = self;
         st.k.resize(n, T::ZERO);
@@ -292,14 +299,9 @@ impl<T: Real> Dfsph<T> {
                 &mut st.rate,
             );
             // what is reported, what the solve iterates on and what "converged" means: the
-            // mean compression of the predicted density against rho0 itself, not the excess
-            // over the target rho0 (1 + tol) that each particle is corrected to (stopping on
-            // that excess, with a stop when an iteration gained under 1 %, left 0.17 % mean
-            // compression against the tolerance of 0.1 % in the seed's dam break over 2 s: 8 %
-            // of its steps met the tolerance; now 0.095 % and 99.5 %)
+            // mean compression of the predicted density against rho0
             stats.density_error = density_stiffness(
                 rho0,
-                target,
                 dt,
                 &f.rho,
                 &st.alpha,
@@ -695,7 +697,7 @@ fn add_pressure_acceleration<T: Real>(
 }
 
 /// The divergence solve's stiffness for one iteration: from the density rates `rate`, sets
-/// k_i = kappa_i / rho_i with kappa_i = max(rate_i, 0) / dt alpha_i (only compression is
+/// k_i = kappa_i / rho_i with kappa_i = omega max(rate_i, 0) / dt alpha_i (only compression is
 /// corrected) and returns the mean of max(rate_i, 0) dt / rho0, the relative density change
 /// per step the velocity divergence causes. Deterministic (fixed-order sum; `partial` is
 /// scratch).
@@ -710,7 +712,7 @@ pub fn divergence_stiffness<T: Real>(
     partial: &mut Vec<f64>,
 ) -> f64 {
     let err_of = |i: usize| (dt * rate[i]).max(T::ZERO);
-    let inv_dt2 = T::ONE / (dt * dt);
+    let inv_dt2 = T::from_f64(RELAXATION) / (dt * dt);
     k.par_iter_mut()
         .enumerate()
         .with_min_len(4 * MIN_LEN)
@@ -719,15 +721,14 @@ pub fn divergence_stiffness<T: Real>(
 }
 
 /// The density solve's stiffness for one iteration: each particle whose predicted density
-/// rho*_i = rho_i + dt rate_i exceeds `target` is corrected back to it,
-/// k_i = (rho*_i - target) / dt^2 alpha_i / rho_i (only compression is corrected), written to
-/// `k` and added to `total` (the pressure this step applies, which warm-starts the next one).
-/// Returns the mean compression before this correction, the mean of max(rho*_i - rho0, 0) /
-/// rho0 (against rho0, not the target).
+/// rho*_i = rho_i + dt rate_i exceeds rho0 is corrected towards it, relaxed,
+/// k_i = omega (rho*_i - rho0) / dt^2 alpha_i / rho_i (only compression is corrected), written
+/// to `k` and added to `total` (the pressure this step applies, which warm-starts the next
+/// one). Returns the mean compression before this correction, the mean of
+/// max(rho*_i - rho0, 0) / rho0.
 #[allow(clippy::too_many_arguments)]
 pub fn density_stiffness<T: Real>(
     rho0: T,
-    target: T,
     dt: T,
     rho: &[T],
     alpha: &[T],
@@ -736,8 +737,8 @@ pub fn density_stiffness<T: Real>(
     total: &mut [T],
     partial: &mut Vec<f64>,
 ) -> f64 {
-    let excess = |i: usize| (rho[i] + dt * rate[i] - target).max(T::ZERO);
-    let inv_dt2 = T::ONE / (dt * dt);
+    let excess = |i: usize| (rho[i] + dt * rate[i] - rho0).max(T::ZERO);
+    let inv_dt2 = T::from_f64(RELAXATION) / (dt * dt);
     k.par_iter_mut()
         .zip(total.par_iter_mut())
         .enumerate()
@@ -746,9 +747,7 @@ pub fn density_stiffness<T: Real>(
             *ki = excess(i) * inv_dt2 * alpha[i] / rho[i];
             *ti += *ki;
         });
-    mean_relative(rho.len(), rho0, partial, |i| {
-        (rho[i] + dt * rate[i] - rho0).max(T::ZERO)
-    })
+    mean_relative(rho.len(), rho0, partial, excess)
 }
 
 /// mean_i err(i) / rho0 over n particles, summed in fixed-size chunks (deterministic), the
