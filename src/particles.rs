@@ -134,7 +134,12 @@ pub struct WallView<'a, T: Real> {
 /// J. Comput. Phys. 335), the water-hammer pressure rho c0 u of Joukowsky for a fluid at rest
 /// on either side. Its part beyond p_i and p_b is dissipative (it opposes the normal
 /// velocity), and dissipation is what the extrapolated wall pressure needs: it is not the
-/// gradient of an energy, and on its own it pumps energy into a tank at rest.
+/// gradient of an energy, and on its own it pumps energy into a tank at rest. u is taken
+/// along the wall's normal at i (the direction of sum_b grad_i W_ib), so that tangential
+/// motion is not damped (along each pair's direction it acted as a viscosity). As an explicit
+/// damping its rate times dt is about 1 over a flat wall at WCSPH's sound-speed limit
+/// (Courant number 1; explicit damping is stable below 2), so it holds wherever the time step
+/// does.
 #[derive(Clone, Copy, Debug)]
 pub struct WallImpedance<T: Real> {
     /// The sound speed c0.

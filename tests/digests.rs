@@ -23,7 +23,9 @@
 //! mirroring each particle's own (a resting tank now settles), and the wcsph runs with Adami walls
 //! when their pairs began to carry the acoustic contact pressure (particles.rs, WallImpedance:
 //! a tank at rest no longer gains energy), and the dfsph runs when its Jacobi iterations were
-//! relaxed (omega = 1/2) towards rho0 instead of rho0 (1 + tol). They are not a statement that the results are right (the
+//! relaxed (omega = 1/2) towards rho0 instead of rho0 (1 + tol), and wcsph/periodic-shifting
+//! when the impedance stopped acting where the walls' gradient sum cancels (a particle with
+//! walls on both sides in reach: its normal was round-off). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -334,8 +336,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("delta_sph/adaptive", "f32", 0x791e745d5a98bf61),
     ("dfsph/adaptive", "f64", 0x9db43022ac264a06),
     ("dfsph/adaptive", "f32", 0xc6d83ca61b30e478),
-    ("wcsph/periodic-shifting", "f64", 0xdc3d79a8d9302c12),
-    ("wcsph/periodic-shifting", "f32", 0x53258002e7ca4c32),
+    ("wcsph/periodic-shifting", "f64", 0xe64aa1ccac5cd4b0),
+    ("wcsph/periodic-shifting", "f32", 0xa838dc9a0ca04dee),
     ("delta_sph/periodic-shifting", "f64", 0x8497600a98b84f7b),
     ("delta_sph/periodic-shifting", "f32", 0x8339d5d3006bf7e3),
     (

@@ -613,8 +613,8 @@ RESTING = [
 def test_resting_tank_stays_at_rest(solver, precision, extra, steps):
     """A 6 x 6 tank filled 3 deep, from the lattice with gravity ramped in over 1 s, for
     100,000 steps (50 s; ~1.5 s of wall time here): stability, not accuracy (the tank scene
-    refuses wcsph and dfsph for their pressures, scenes.TANK_REFUSALS; preflight is off for
-    them here)."""
+    refuses dfsph, and wcsph except with Adami walls and the quintic spline, for their
+    pressures, scenes.TANK_REFUSALS; preflight is off for them here)."""
     width, height, depth = TANK
     extra = {"wall_model": "summation", **extra}
     w = scenes.hydrostatic_tank(
@@ -646,8 +646,15 @@ def test_dfsph_relieves_an_over_pressure():
     )  # fmt: skip
     w.step(40_000)
     settled = w.pressures
-    w.set_solver_state({"stiffness": 10.0 * np.asarray(w.solver_state()["stiffness"])})
+    stiffness = 10.0 * np.asarray(w.solver_state()["stiffness"])
+    w.set_solver_state({"stiffness": stiffness})
+    np.testing.assert_array_equal(w.solver_state()["stiffness"], stiffness)
     scale = energy_scale(w, depth)
+    ke0 = w.kinetic_energy() / scale
+    w.step(1)
+    # the kick was felt: the first step's pressure is above the settled field
+    assert w.pressures.max() > 2.0 * settled.max()
+    assert w.kinetic_energy() / scale > ke0
     for _ in range(100):
         w.step(10)
         assert w.kinetic_energy() / scale < 1e-4, w.steps

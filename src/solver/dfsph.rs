@@ -712,11 +712,11 @@ pub fn divergence_stiffness<T: Real>(
     partial: &mut Vec<f64>,
 ) -> f64 {
     let err_of = |i: usize| (dt * rate[i]).max(T::ZERO);
-    let inv_dt2 = T::from_f64(RELAXATION) / (dt * dt);
+    let scale = T::from_f64(RELAXATION) / (dt * dt);
     k.par_iter_mut()
         .enumerate()
         .with_min_len(4 * MIN_LEN)
-        .for_each(|(i, ki)| *ki = err_of(i) * inv_dt2 * alpha[i] / rho[i]);
+        .for_each(|(i, ki)| *ki = err_of(i) * scale * alpha[i] / rho[i]);
     mean_relative(rho.len(), rho0, partial, err_of)
 }
 
@@ -738,13 +738,13 @@ pub fn density_stiffness<T: Real>(
     partial: &mut Vec<f64>,
 ) -> f64 {
     let excess = |i: usize| (rho[i] + dt * rate[i] - rho0).max(T::ZERO);
-    let inv_dt2 = T::from_f64(RELAXATION) / (dt * dt);
+    let scale = T::from_f64(RELAXATION) / (dt * dt);
     k.par_iter_mut()
         .zip(total.par_iter_mut())
         .enumerate()
         .with_min_len(4 * MIN_LEN)
         .for_each(|(i, (ki, ti))| {
-            *ki = excess(i) * inv_dt2 * alpha[i] / rho[i];
+            *ki = excess(i) * scale * alpha[i] / rho[i];
             *ti += *ki;
         });
     mean_relative(rho.len(), rho0, partial, excess)

@@ -18,9 +18,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// What the force pass computes besides the body force and viscosity.
 #[derive(Clone, Copy, Debug)]
 pub enum ForceMode<T: Real> {
-    /// The pressure force; with `wall_impedance`, the Adami walls' pairs carry the acoustic
-    /// contact pressure (see [`crate::particles::WallImpedance`]; the walls' view must hold
-    /// it: [`crate::solver::Phase::force_pass`] puts it there).
+    /// The pressure force; with `wall_impedance`, the walls' pairs carry the acoustic contact
+    /// pressure of the walls' view's [`crate::particles::WallImpedance`], if it holds one
+    /// ([`crate::solver::Phase::force_pass`] puts it there for Adami walls); without, the
+    /// view's impedance is ignored.
     Pressure {
         /// Whether the walls' view's impedance is applied.
         wall_impedance: bool,
@@ -64,6 +65,17 @@ pub fn forces<T: Real, K: Kernel>(
     drho: &mut [T],
     threads: Option<&AtomicU64>,
 ) {
+    // the walls' impedance only where the mode asks for it
+    let wants = matches!(
+        mode,
+        ForceMode::Pressure {
+            wall_impedance: true
+        }
+    );
+    let boundary = boundary.map(|b| WallView {
+        impedance: b.impedance.filter(|_| wants),
+        ..b
+    });
     let diffusion = match mode {
         ForceMode::Continuity(d) => d,
         _ => Diffusion {
@@ -278,38 +290,59 @@ fn forces_impl<
         (kernel, c, b, xi, own): WallArgs<'_, T, K>,
     ) -> (T::V, T) {
         let (mut a, mut d) = (T::V::ZERO, T::ZERO);
-        let impedance = b.impedance.filter(|_| PRESSURE);
-        // the wall's normal at i, into the wall: the direction of sum_b grad_i W_ib
-        let impedance = impedance.and_then(|z| {
-            let mut g = T::V::ZERO;
+        // the wall's normal at i, into the wall: the direction of sum_b grad_i W_ib; none
+        // where that sum cancels to round-off against sum_b |grad_i W_ib| (a particle midway
+        // between two walls has no one wall to move into)
+        let impedance = b.impedance.filter(|_| PRESSURE).and_then(|z| {
+            let (mut g, mut size) = (T::V::ZERO, T::ZERO);
             for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |_, xij, r2| {
                 if r2 > T::ZERO {
                     let r = r2.sqrt();
-                    g += xij * (kernel.dw_dr(r) / r);
+                    let dw = kernel.dw_dr(r);
+                    g += xij * (dw / r);
+                    size -= dw;
                 }
             });
             let len = g.length_squared().sqrt();
-            (len > T::ZERO).then(|| (z, g * (T::ONE / len)))
+            (len > T::from_f64(1e-6) * size).then(|| (z, g * (T::ONE / len)))
         });
-        for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-            let nb = Neighbor {
-                pr: b.pr[k],
-                rho: b.rho[k],
-                v: b.v[k],
-                v_real: b.vel[k],
-            };
-            let t = if impedance.is_some() {
-                pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE, true>(
-                    kernel, c, xij, r2, own, nb, impedance,
-                )
-            } else {
-                pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, DIFFUSE, false>(
-                    kernel, c, xij, r2, own, nb, None,
-                )
-            };
+        let nb = |k: usize| Neighbor {
+            pr: b.pr[k],
+            rho: b.rho[k],
+            v: b.v[k],
+            v_real: b.vel[k],
+        };
+        let mut add = |t: PairTerms<T>| {
             a += t.acc_i;
             d += t.drho_i;
-        });
+        };
+        // the impedance chosen once per particle, each loop compiled for its case
+        match impedance {
+            Some(z) => for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+                add(pair_terms::<
+                    T,
+                    K,
+                    VISCOUS,
+                    SYMMETRIC,
+                    PRESSURE,
+                    CONT,
+                    DIFFUSE,
+                    true,
+                >(kernel, c, xij, r2, own, nb(k), Some(z)))
+            }),
+            None => for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+                add(pair_terms::<
+                    T,
+                    K,
+                    VISCOUS,
+                    SYMMETRIC,
+                    PRESSURE,
+                    CONT,
+                    DIFFUSE,
+                    false,
+                >(kernel, c, xij, r2, own, nb(k), None))
+            }),
+        }
         (a, d)
     }
     // particle i: gravity, its walls, and its upper half shell, each pair's terms added to i

@@ -16,15 +16,16 @@ const RHO_I: f64 = 1000.0;
 const RHO_B: f64 = 1004.0;
 
 /// Four rows of a flat floor, 40 wall particles wide, below y = 0, at `RHO_B` and zero
-/// pressure.
-fn floor() -> Walls<f64> {
+/// pressure, moving with `velocity` (at rest: zero).
+fn floor_moving(velocity: DVec2) -> Walls<f64> {
     let mut walls = Walls::new(2.0 * H, [None, None], false, true);
     let pts: Vec<DVec2> = (0..4)
         .flat_map(|r| {
             (0..40).map(move |c| DVec2::new((c as f64 - 19.5) * DX, -(r as f64 + 0.5) * DX))
         })
         .collect();
-    walls.append(&pts, &vec![DVec2::ZERO; pts.len()], &vec![false; pts.len()]);
+    let moving = velocity != DVec2::ZERO;
+    walls.append(&pts, &vec![velocity; pts.len()], &vec![moving; pts.len()]);
     walls.sort(2.0 * H, 1);
     walls.rho_static.fill(RHO_B);
     walls.pr_static.fill(0.0);
@@ -32,9 +33,24 @@ fn floor() -> Walls<f64> {
     walls
 }
 
+fn floor() -> Walls<f64> {
+    floor_moving(DVec2::ZERO)
+}
+
 /// The acceleration of one fluid particle at `x` with velocity `v` (p = 0, no gravity, no
 /// viscosity) from the floor, with the impedance `z` or without.
 fn accel(walls: &Walls<f64>, x: DVec2, v: DVec2, z: Option<WallImpedance<f64>>) -> DVec2 {
+    accel_in(walls, x, v, z, true)
+}
+
+/// [`accel`] in the pressure mode with `wall_impedance` as given.
+fn accel_in(
+    walls: &Walls<f64>,
+    x: DVec2,
+    v: DVec2,
+    z: Option<WallImpedance<f64>>,
+    wall_impedance: bool,
+) -> DVec2 {
     let k = SmoothingKernel::<f64, CubicSpline>::new(H);
     let (xs, vs, rho, pr) = (vec![x], vec![v], vec![RHO_I], vec![0.0]);
     let mut grid = CellGrid::new(2.0 * H);
@@ -48,9 +64,7 @@ fn accel(walls: &Walls<f64>, x: DVec2, v: DVec2, z: Option<WallImpedance<f64>>) 
     };
     let b = walls.view().map(|w| WallView { impedance: z, ..w });
     let (mut acc, mut drho) = (vec![DVec2::ZERO], vec![0.0]);
-    let mode = ForceMode::Pressure {
-        wall_impedance: true,
-    };
+    let mode = ForceMode::Pressure { wall_impedance };
     let form = ViscosityForm::Symmetric;
     forces(
         &k,
@@ -128,4 +142,22 @@ fn sliding_along_the_wall_is_not_resisted_and_the_wall_never_pulls() {
     assert_eq!(accel(&walls, x, away, Some(Z)), DVec2::ZERO);
     let unclamped = WallImpedance { clamp: false, ..Z };
     assert!(accel(&walls, x, away, Some(unclamped)).y < 0.0);
+}
+
+#[test]
+fn the_impedance_sees_the_speed_relative_to_a_moving_wall_and_only_where_asked() {
+    let x = DVec2::new(0.1, 0.6 * DX);
+    let v = DVec2::new(3.0, 0.0);
+    // a floor sliding with the particle: no relative motion, no extra force at all
+    let sliding = floor_moving(v);
+    assert_eq!(accel(&sliding, x, v, Some(Z)), accel(&sliding, x, v, None));
+    // the same particle over a floor at rest moves along its (tilted) normal: a force
+    let floor = floor();
+    assert_ne!(accel(&floor, x, v, Some(Z)), accel(&floor, x, v, None));
+    // the mode without the impedance ignores one in the walls' view
+    let into = DVec2::new(0.0, -2.0);
+    assert_eq!(
+        accel_in(&floor, x, into, Some(Z), false),
+        accel(&floor, x, into, None)
+    );
 }
