@@ -149,15 +149,10 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
         // walls' pressure is their own state's (conservative); delta-SPH's density diffusion
         // runs over Adami walls' pairs and dissipates there (measured stable without it, and
         // with it the impact case's wall pressure error rose from 0.104 to 0.268: the damper
-        // stops the wave that the fluid's compression should)
-        let wants = matches!(
-            mode,
-            ForceMode::Pressure {
-                wall_impedance: true
-            }
-        );
+        // stops the wave that the fluid's compression should). The pass applies it only in
+        // a mode that asks for it.
         let adami = self.params.wall_model == WallModel::Adami;
-        let impedance = (wants && adami).then(|| WallImpedance {
+        let impedance = adami.then(|| WallImpedance {
             sound_speed: self.eos.sound_speed(),
             clamp: self.eos.clamp,
         });

@@ -317,31 +317,25 @@ fn forces_impl<
             d += t.drho_i;
         };
         // the impedance chosen once per particle, each loop compiled for its case
+        macro_rules! sweep {
+            ($imp:literal, $z:expr) => {
+                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+                    add(pair_terms::<
+                        T,
+                        K,
+                        VISCOUS,
+                        SYMMETRIC,
+                        PRESSURE,
+                        CONT,
+                        DIFFUSE,
+                        $imp,
+                    >(kernel, c, xij, r2, own, nb(k), $z))
+                })
+            };
+        }
         match impedance {
-            Some(z) => for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-                add(pair_terms::<
-                    T,
-                    K,
-                    VISCOUS,
-                    SYMMETRIC,
-                    PRESSURE,
-                    CONT,
-                    DIFFUSE,
-                    true,
-                >(kernel, c, xij, r2, own, nb(k), Some(z)))
-            }),
-            None => for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
-                add(pair_terms::<
-                    T,
-                    K,
-                    VISCOUS,
-                    SYMMETRIC,
-                    PRESSURE,
-                    CONT,
-                    DIFFUSE,
-                    false,
-                >(kernel, c, xij, r2, own, nb(k), None))
-            }),
+            Some(z) => sweep!(true, Some(z)),
+            None => sweep!(false, None),
         }
         (a, d)
     }
