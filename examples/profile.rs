@@ -24,6 +24,9 @@ fn profile<T: Real>(n: usize, steps: usize, lists: bool) {
     if let Some(f) = std::env::var("FAR_WALLS").ok().and_then(|s| s.parse().ok()) {
         common::add_far_walls(&mut w, f);
     }
+    if let Some(k) = std::env::var("ADVANCE").ok().and_then(|s| s.parse().ok()) {
+        w.step_n(k).expect("advance");
+    }
     let mut time = |phase| {
         median(
             (0..steps)

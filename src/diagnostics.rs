@@ -115,10 +115,13 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     line(format!(
         "phases: neighbours (cell grid{}), density ({}), {}, body force g = ({}, {}){}, \
          viscosity {}, particle shifting {}, integration (symplectic Euler)",
-        if p.neighbor_lists && r.method.records_lists() {
-            ", neighbour lists"
+        if p.neighbor_lists {
+            format!(
+                ", Verlet neighbour lists with a skin of {} h",
+                num(p.neighbor_skin)
+            )
         } else {
-            ""
+            String::new()
         },
         r.method.density_phase(),
         r.method.pressure_phase(p),

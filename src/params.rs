@@ -310,10 +310,14 @@ pub struct Params {
     pub clamp_pressure: bool,
     /// Density used in the viscous term of a pair.
     pub viscosity_form: ViscosityForm,
-    /// Record each particle's neighbours in the density pass and reuse them in the force pass:
-    /// about 12 % faster per step, about 4 bytes more per particle and expected neighbour
-    /// (docs/performance.md). Results are bitwise the same either way.
+    /// Verlet neighbour lists: each particle's neighbours within the support radius plus a
+    /// skin of `neighbor_skin` h, built with the grid and read by the fluid passes of every
+    /// step until some particle has moved half the skin (docs/performance.md measures the
+    /// trade). Off: every step rebuilds the grid and the passes search its cells.
     pub neighbor_lists: bool,
+    /// The neighbour lists' skin, in units of h (>= 0): a larger skin lists more pairs and
+    /// rebuilds less often. 0 rebuilds every step.
+    pub neighbor_skin: f64,
     /// Periodic axes (x, y): the domain's extent along a periodic axis is the period (at least
     /// three support radii); particles leaving one side re-enter at the other and interact
     /// across the seam. Needs `domain`.
@@ -378,6 +382,7 @@ impl Default for Params {
             clamp_pressure: true,
             viscosity_form: ViscosityForm::Symmetric,
             neighbor_lists: false,
+            neighbor_skin: 0.25,
             periodic: [false, false],
             body_force: [0.0, 0.0],
             ramp_time: 0.0,
@@ -512,6 +517,15 @@ impl Params {
             return Err(SphError::invalid(
                 "background_pressure",
                 format!("must be finite, got {}", self.background_pressure),
+            ));
+        }
+        if !(self.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.neighbor_skin)) {
+            return Err(SphError::invalid(
+                "neighbor_skin",
+                format!(
+                    "must be between 0 and 2 (units of h), got {}",
+                    self.neighbor_skin
+                ),
             ));
         }
         if !(self.particle_shifting.is_finite() && self.particle_shifting >= 0.0) {

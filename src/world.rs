@@ -14,13 +14,14 @@ use crate::params::{
     positive, scene_sound_speed, Choice, Params, ParticleMass, PreflightMode, SoundSpeedRule,
     SoundSpeedSource, TimeStep, WallModel, WallSlip,
 };
-use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES};
+use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES, MIN_LEN};
 use crate::preflight::{self, Checks, Finding};
 use crate::probes::{self, Field, Probe};
 use crate::real::{vec_from, vec_to, Real, Vector};
-use crate::solver::{Methods, Phase, SolverStats};
+use crate::solver::{restore_field, Methods, Phase, SolverStats};
 use crate::sph::{self, Fault, Shifting};
 use crate::timestep::{self, StepLimits};
+use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -71,8 +72,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     /// Concentration gradients for particle shifting (empty when off).
     shift: Vec<T::V>,
     grid: CellGrid<T>,
-    /// Fluid neighbour lists (empty unless `params.neighbor_lists`).
-    lists: NeighborLists,
+    /// The fluid's Verlet neighbour lists (with `params.neighbor_lists`; see [`Verlet`]).
+    verlet: Verlet<T>,
     walls: Walls<T>,
     /// The solver and its state.
     method: Methods<T>,
@@ -86,6 +87,30 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     /// t = 1 and not 0.9999999999999453.
     time_carry: f64,
 }
+
+/// The Verlet neighbour lists and what they were built from: the grid (cells of the support
+/// radius plus the skin) and the lists are rebuilt only once some particle has moved half the
+/// skin from where it was at the build. Every grid query stays exact in between: two particles
+/// within the support radius now were within support + skin at the build, so each lies in the
+/// other's 3 x 3 block of cells and in the listed half shell.
+#[derive(Clone, Debug, Default)]
+struct Verlet<T: Real> {
+    lists: NeighborLists,
+    /// The fluid's positions at the build (grid order).
+    x_build: Vec<T::V>,
+    /// The lists hold the current slots' pairs (false: the next neighbour phase builds).
+    built: bool,
+    /// `x_build` holds restored build positions (a checkpoint's): the next build sorts by
+    /// them, so that a resumed run lists what the saved one had listed.
+    restored: bool,
+    /// Builds so far.
+    builds: u64,
+}
+
+/// Solver-state fields of the neighbour lists' build positions (x and y, local coordinates),
+/// carried by checkpoints so that a resumed run rebuilds the grid and lists it had.
+const BUILD_X: &str = "neighbor_build_x";
+const BUILD_Y: &str = "neighbor_build_y";
 
 /// Which pre-flight checks are due before the next step (ordered: a later one includes the
 /// earlier).
@@ -193,7 +218,9 @@ impl<T: Real, K: Kernel> World<T, K> {
                 *lo -= origin[axis];
             }
         }
-        let mut grid = CellGrid::new(support);
+        // with neighbour lists, cells as wide as the lists' reach (support + skin): the grid
+        // then stays valid while the lists do
+        let mut grid = CellGrid::new(T::from_f64(list_radius(&params, support.to_f64())));
         for (axis, p) in periods.iter().enumerate() {
             if let Some((lo, period)) = p {
                 grid.set_periodic(axis, *lo, *period);
@@ -228,7 +255,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             next_x: Vec::new(),
             next_v: Vec::new(),
             shift: Vec::new(),
-            lists: NeighborLists::default(),
+            verlet: Verlet::default(),
             grid,
             walls,
             periods,
@@ -603,7 +630,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             grid: &self.grid,
             fluid_reach: reach,
             walls: &mut self.walls,
-            lists: &mut self.lists,
+            lists: (self.params.neighbor_lists && self.verlet.built).then_some(&self.verlet.lists),
             acc: &mut self.acc,
             threads: &self.force_threads.0,
         };
@@ -624,15 +651,74 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// solver's carried state moves with it). (The phases are public for benchmarks;
     /// [`World::step`] runs them in order.)
     pub fn update_neighbors(&mut self) {
+        self.fresh = false;
+        if !self.params.neighbor_lists {
+            self.sort_fluid(false);
+            return;
+        }
+        if self.verlet.restored {
+            // the saved run's build, from its positions then
+            self.sort_fluid(true);
+            self.build_lists();
+        }
+        if self.verlet.built && self.within_skin() {
+            return;
+        }
+        self.sort_fluid(false);
+        self.verlet.x_build.clone_from(&self.fluid.x);
+        self.build_lists();
+    }
+
+    /// Rebuilds the fluid grid from the current positions (or, with `from_build`, from the
+    /// lists' build positions) and stores the fluid in grid order (the solver's carried state
+    /// and the build positions move with it).
+    fn sort_fluid(&mut self, from_build: bool) {
         let f = &mut self.fluid;
-        self.grid.build(&f.x, &f.id);
+        let x = if from_build {
+            &self.verlet.x_build
+        } else {
+            &f.x
+        };
+        self.grid.build(x, &f.id);
         self.grid.permute(&f.x, &mut self.next_x);
         std::mem::swap(&mut f.x, &mut self.next_x);
+        if from_build {
+            self.grid.permute(&self.verlet.x_build, &mut self.next_x);
+            std::mem::swap(&mut self.verlet.x_build, &mut self.next_x);
+        }
         self.grid.permute(&f.v, &mut self.next_v);
         std::mem::swap(&mut f.v, &mut self.next_v);
         self.grid.permute_ids(&mut f.id);
         self.method.get::<K>().follow_sort(&self.grid, f);
-        self.fresh = false;
+    }
+
+    /// Lists the pairs within the support plus the skin at the build positions.
+    fn build_lists(&mut self) {
+        let radius = T::from_f64(list_radius(&self.params, self.kernel.support().to_f64()));
+        self.verlet
+            .lists
+            .build(&self.grid, &self.verlet.x_build, radius);
+        self.verlet.built = true;
+        self.verlet.restored = false;
+        self.verlet.builds += 1;
+    }
+
+    /// How many times the neighbour lists were built (0 without them).
+    pub fn neighbor_builds(&self) -> u64 {
+        self.verlet.builds
+    }
+
+    /// No fluid particle has moved half the skin since the build (a particle wrapped across a
+    /// periodic seam has moved a period: the grid's cells no longer hold it).
+    fn within_skin(&self) -> bool {
+        let half = T::from_f64(0.499 * self.params.neighbor_skin * self.params.h);
+        let limit = half * half;
+        let (x, x0) = (&self.fluid.x, &self.verlet.x_build);
+        x.len() == x0.len()
+            && x.par_iter()
+                .zip(x0.par_iter())
+                .with_min_len(4 * MIN_LEN)
+                .all(|(&a, &b)| (a - b).length_squared() <= limit)
     }
 
     /// Phase 2, density: the solver's (summation, or only the walls' when density is state),
@@ -793,6 +879,8 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// checks are due again.
     fn changed(&mut self) {
         self.fresh = false;
+        self.verlet.built = false;
+        self.verlet.restored = false;
         self.due = Due::All;
     }
 
@@ -800,11 +888,11 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// support radius, unbounded along periodic axes (None without fluid).
     fn fluid_reach(&self) -> Option<Aabb<T>> {
         (!self.fluid.is_empty()).then(|| {
+            // the grid's bounds are the build's: grown by the lists' reach, which covers the
+            // support and the displacement since
             let (lo, hi) = self.grid.bounds();
-            unbounded_along(
-                Aabb::new(lo, hi).grown(self.kernel.support()),
-                &self.periods,
-            )
+            let reach = list_radius(&self.params, self.kernel.support().to_f64());
+            unbounded_along(Aabb::new(lo, hi).grown(T::from_f64(reach)), &self.periods)
         })
     }
 
@@ -930,14 +1018,70 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// The per-particle state the solver carries across steps, by name, in insertion order
     /// (delta_sph: "densities"; dfsph: "stiffness", its warm start; wcsph: none).
+    /// With neighbour lists, also the positions the lists were built from (see
+    /// [`BUILD_X`]), once built.
     pub fn solver_state(&self) -> Vec<(&'static str, Vec<f64>)> {
-        self.method.get_ref::<K>().state(&self.fluid)
+        let mut state = self.method.get_ref::<K>().state(&self.fluid);
+        if self.params.neighbor_lists && self.verlet.built {
+            let id = &self.fluid.id;
+            let x0 = &self.verlet.x_build;
+            let by_id = |c: fn(T::V) -> T| {
+                let mut v = vec![0.0; id.len()];
+                for (s, &i) in id.iter().enumerate() {
+                    v[i as usize] = c(x0[s]).to_f64();
+                }
+                v
+            };
+            state.push((BUILD_X, by_id(|p| p.x())));
+            state.push((BUILD_Y, by_id(|p| p.y())));
+        }
+        state
     }
 
     /// Restores [`World::solver_state`] (as when loading a checkpoint). On error nothing
     /// changes.
     pub fn set_solver_state(&mut self, state: &[(&str, Vec<f64>)]) -> Result<(), SphError> {
-        self.method.get::<K>().set_state(&mut self.fluid, state)?;
+        let (build, own): (Vec<_>, Vec<_>) = state
+            .iter()
+            .cloned()
+            .partition(|(name, _)| *name == BUILD_X || *name == BUILD_Y);
+        let n = self.fluid.len();
+        let x0 = match build.as_slice() {
+            [] => None,
+            _ if !self.params.neighbor_lists => {
+                return Err(SphError::invalid(
+                    "state",
+                    format!("{BUILD_X} and {BUILD_Y} need a world with neighbor_lists"),
+                ))
+            }
+            [a, b] if a.0 != b.0 => {
+                let (bx, by) = if a.0 == BUILD_X { (a, b) } else { (b, a) };
+                let mut xs = vec![T::ZERO; n];
+                let mut ys = vec![T::ZERO; n];
+                let id = &self.fluid.id;
+                let finite = |v: f64| v.is_finite();
+                restore_field(&[bx.clone()], BUILD_X, id, &mut xs, finite, "finite")?;
+                restore_field(&[by.clone()], BUILD_Y, id, &mut ys, finite, "finite")?;
+                Some(
+                    xs.into_iter()
+                        .zip(ys)
+                        .map(|(x, y)| T::V::new(x, y))
+                        .collect(),
+                )
+            }
+            _ => {
+                return Err(SphError::invalid(
+                    "state",
+                    format!("{BUILD_X} and {BUILD_Y} come together"),
+                ))
+            }
+        };
+        self.method.get::<K>().set_state(&mut self.fluid, &own)?;
+        if let Some(x0) = x0 {
+            self.verlet.x_build = x0;
+            self.verlet.built = false;
+            self.verlet.restored = true;
+        }
         self.fresh = false;
         Ok(())
     }
@@ -1162,6 +1306,16 @@ impl<T: Real, K: Kernel> World<T, K> {
 }
 
 /// `p` in local coordinates (relative to `origin`), rounded to precision T once.
+/// How far the neighbour lists reach: the support radius plus the skin (just the support
+/// without lists). The fluid grid's cells are this wide.
+fn list_radius(params: &Params, support: f64) -> f64 {
+    if params.neighbor_lists {
+        support + params.neighbor_skin * params.h
+    } else {
+        support
+    }
+}
+
 fn local<T: Real>(p: [f64; 2], origin: [f64; 2]) -> T::V {
     vec_from::<T>([p[0] - origin[0], p[1] - origin[1]])
 }
@@ -1253,9 +1407,21 @@ mod tests {
         assert_eq!(seed.sound_speed(), 9.8 / 0.01);
     }
 
+    /// Largest distance between two runs' positions.
+    fn largest_gap(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(p, q)| norm([p[0] - q[0], p[1] - q[1]]))
+            .fold(0.0, f64::max)
+    }
+
     #[test]
-    fn neighbour_lists_give_bitwise_equal_results() {
-        let run = |lists: bool| {
+    fn neighbour_lists_follow_the_cells_and_rebuild_past_half_the_skin() {
+        // the same pairs, summed in the order of the lists' build instead of this step's
+        // cells: the runs differ by round-off only. 40 steps of a jittered blob moving at up
+        // to 1.4 (dx = 0.5): the lists are reused, and rebuilt once some particle has moved
+        // half the skin (0.25 h / 2 = 0.0625), which 0.1 s takes
+        let run = |lists: bool, steps: u64| {
             let params = Params {
                 neighbor_lists: lists,
                 gravity: [0.0, -9.8],
@@ -1264,15 +1430,43 @@ mod tests {
             let mut w = blob::<f64>(params, 30, 9);
             w.add_boundary(&box_walls([-2.0, -2.0], [19.0, 19.0], 0.5, 2).unwrap())
                 .unwrap();
-            w.step_n(40).unwrap();
-            (w.positions(), w.velocities(), w.densities())
+            let mut builds = Vec::new();
+            for _ in 0..steps {
+                w.step().unwrap();
+                builds.push(w.neighbor_builds());
+                if lists {
+                    // the invariant the lists rest on, where the passes read them: after the
+                    // neighbour phase (which the next step runs first, so this changes nothing)
+                    w.update_neighbors();
+                    let half = 0.5 * w.params.neighbor_skin * w.params.h;
+                    let moved = w
+                        .fluid
+                        .x
+                        .iter()
+                        .zip(&w.verlet.x_build)
+                        .map(|(a, b)| (*a - *b).length())
+                        .fold(0.0, f64::max);
+                    assert!(moved <= half, "moved {moved} > {half}");
+                }
+            }
+            (w.positions(), w.densities(), builds)
         };
-        assert_eq!(run(true), run(false));
+        let (x_cells, rho_cells, none) = run(false, 200);
+        let (x_lists, rho_lists, builds) = run(true, 200);
+        assert!(none.iter().all(|&b| b == 0), "no lists, no builds");
+        assert!(largest_gap(&x_cells, &x_lists) < 1e-9, "positions");
+        for (a, b) in rho_cells.iter().zip(&rho_lists) {
+            assert!((a - b).abs() < 1e-9 * a, "densities {a} {b}");
+        }
+        // built at the first step, reused, rebuilt a few times as the blob moves
+        assert_eq!(builds[0], 1);
+        let last = *builds.last().unwrap();
+        assert!((2..50).contains(&last), "{last} builds in 200 steps");
     }
 
     #[test]
-    fn neighbour_lists_overflow_falls_back_to_cells() {
-        // 40 particles within one support radius: more than the lists' capacity
+    fn neighbour_lists_hold_any_number_of_neighbours() {
+        // 40 particles within one support radius
         let mut s = 3u64;
         let pts: Vec<[f64; 2]> = (0..40)
             .map(|_| [uniform(&mut s, 0.0, 0.3), uniform(&mut s, 0.0, 0.3)])
@@ -1287,7 +1481,7 @@ mod tests {
             w.step_n(3).unwrap();
             w.positions()
         };
-        assert_eq!(run(true), run(false));
+        assert!(largest_gap(&run(true), &run(false)) < 1e-12);
     }
 
     #[test]

@@ -25,7 +25,9 @@
 //! a tank at rest no longer gains energy), and the dfsph runs when its Jacobi iterations were
 //! relaxed (omega = 1/2) towards rho0 instead of rho0 (1 + tol), and wcsph/periodic-shifting
 //! when the impedance stopped acting where the walls' gradient sum cancels (a particle with
-//! walls on both sides in reach: its normal was round-off). They are not a statement that the results are right (the
+//! walls on both sides in reach: its normal was round-off), and wcsph/neighbor-lists when the
+//! lists became Verlet lists with a skin, built with the grid and reused until a particle has
+//! moved half the skin (the same pairs summed in the build's order). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -384,8 +386,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
         "f32",
         0x1601218154e6c417,
     ),
-    ("wcsph/neighbor-lists", "f64", 0x8a17db4c1ad7b144),
-    ("wcsph/neighbor-lists", "f32", 0x7ca8ba85aa590d33),
+    ("wcsph/neighbor-lists", "f64", 0xbbf41c2dcf9d5d16),
+    ("wcsph/neighbor-lists", "f32", 0xa95215128bdc9291),
     ("wcsph/seed-sound-speed", "f64", 0x0bcac7d500e96761),
     ("wcsph/seed-sound-speed", "f32", 0x24e8468105bb8b53),
     ("wcsph/divergence", "f64", 0xd03fe7c1a8db3bcd),

@@ -95,4 +95,13 @@ fn steps_do_not_allocate_once_warm() {
         ..Params::default()
     };
     assert_warm_steps_do_not_allocate("dfsph", dfsph);
+    // neighbour lists: reused, and (no skin) rebuilt every step
+    for skin in [0.25, 0.0] {
+        let lists = Params {
+            neighbor_lists: true,
+            neighbor_skin: skin,
+            ..Params::default()
+        };
+        assert_warm_steps_do_not_allocate("wcsph, neighbour lists", lists);
+    }
 }

@@ -416,14 +416,20 @@ def test_a_stray_particle_far_away_changes_nothing_else(seed, far, precision):
 
 @settings(max_examples=examples(10))
 @given(seed=seeds, nx=sizes, ny=sizes, precision=precisions)
-def test_neighbour_lists_give_bitwise_equal_results(seed, nx, ny, precision):
+def test_neighbour_lists_follow_the_cells(seed, nx, ny, precision):
+    # the lists hold the same pairs, summed in their build's order instead of the step's
+    # cells: the runs differ by round-off, within the tolerances of the far-particle test
+    # above (the same kind of reordering)
     rng = np.random.default_rng(seed)
     fluid, vel, walls = _scene(rng, 2 * nx, 2 * ny, 0.3)
     a = _run(fluid, vel, walls, steps=30, precision=precision)
     b = _run(fluid, vel, walls, steps=30, precision=precision, neighbor_lists=True)
     assert b.neighbor_lists and not a.neighbor_lists
-    for name in ("positions", "velocities", "densities", "pressures"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.neighbor_builds == 0 and 1 <= b.neighbor_builds <= 30
+    tol = 1e-9 if precision == "f64" else 1e-3
+    np.testing.assert_allclose(b.positions, a.positions, atol=tol)
+    np.testing.assert_allclose(b.velocities, a.velocities, atol=tol)
+    np.testing.assert_allclose(b.densities, a.densities, rtol=tol)
 
 
 @pytest.mark.parametrize("env", [{"SLOSHY_HYPOTHESIS": "ci"}, {"CI": "true"}])

@@ -58,6 +58,7 @@ class SphWorld:
         viscosity_form: Literal["symmetric", "seed"] = "symmetric",
         threads: int | None = None,
         neighbor_lists: bool = False,
+        neighbor_skin: float = 0.25,
         periodic: tuple[bool, bool] = (False, False),
         body_force: npt.ArrayLike = (0.0, 0.0),
         ramp_time: float = 0.0,
@@ -205,6 +206,10 @@ class SphWorld:
     def threads(self) -> int | None: ...
     @property
     def neighbor_lists(self) -> bool: ...
+    @property
+    def neighbor_skin(self) -> float: ...
+    @property
+    def neighbor_builds(self) -> int: ...
     @property
     def periodic(self) -> tuple[bool, bool]: ...
     @property

@@ -1,35 +1,162 @@
-//! Neighbour lists: each particle's neighbours recorded by one pass and read by the next.
+//! Verlet neighbour lists: each particle's half-shell neighbours within the support radius plus
+//! a skin, built when the grid is rebuilt and read by every fluid pass until the next build.
+//!
+//! Verlet (1967), "Computer 'experiments' on classical fluids", Phys. Rev. 159: a list of the
+//! pairs within `support + skin` holds every pair within `support` for as long as no particle has
+//! moved more than half the skin since the list was built. The world rebuilds the grid and the
+//! lists only then (docs/performance.md measures what that saves); in between, the particles keep
+//! their slots, and the passes test the current distance of each listed pair.
 
-/// Fluid neighbour lists, recorded by the density pass and read by the force pass: for slot
-/// i, the slots j of its upper half shell (see [`crate::neighbors::for_each_strip`]) with
-/// 0 < r_ij < support, in the order cell iteration visits them, so forces from lists are
-/// bitwise equal to forces from cells; each pair is listed once. Fixed capacity `stride` per
-/// particle; a particle with more neighbours is marked overflowed and iterates cells.
+use super::grid::{CellGrid, Strip};
+use super::strips::SERIAL_LEN;
+use crate::real::{Real, Vector};
+
+/// Half-shell neighbour lists in compressed rows: for slot i, the slots j of its upper half
+/// shell (see [`crate::neighbors::for_each_strip`]) within the list radius at the build, in the
+/// order cell iteration visits them. Each pair is listed once, from the side the half-shell
+/// passes visit it from, so a pass over the lists writes where a pass over cells would.
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
-    /// Capacity per particle.
-    pub stride: usize,
-    /// `stride` slots per particle.
-    pub slots: Vec<u32>,
-    /// Neighbours recorded per particle, or `OVERFLOW`.
-    pub counts: Vec<u16>,
+    /// Row starts: slot i's neighbours are `slots[start[i]..start[i + 1]]` (n + 1 entries).
+    start: Vec<u32>,
+    /// The neighbours, row after row.
+    slots: Vec<u32>,
 }
 
-/// `NeighborLists::counts` value of a particle whose neighbours did not fit.
-pub const OVERFLOW: u16 = u16::MAX;
-
 impl NeighborLists {
-    /// Lists for `n` particles, `stride` neighbours each.
-    pub fn resize(&mut self, n: usize, stride: usize) {
-        self.stride = stride;
-        self.slots.resize(n * stride, 0);
-        self.counts.resize(n, 0);
+    /// The listed neighbours of slot i.
+    #[inline(always)]
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.slots[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
-    /// The recorded neighbours of slot i (None when it overflowed).
-    #[inline(always)]
-    pub fn of(&self, i: usize) -> Option<&[u32]> {
-        let c = self.counts[i];
-        (c != OVERFLOW).then(|| &self.slots[i * self.stride..i * self.stride + c as usize])
+    /// Number of points the lists are for.
+    pub fn len(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    /// Whether the lists hold no point.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Total listed pairs.
+    pub fn pairs(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// Bytes held (capacity), for the memory accounting.
+    pub fn bytes(&self) -> usize {
+        4 * (self.start.capacity() + self.slots.capacity())
+    }
+
+    /// Builds the lists of the points `x` that `grid` was built from: for each slot, the slots
+    /// of its upper half shell closer than `radius` (coincident points included). Counts each
+    /// row, then fills it, strip by strip in parallel (a strip's rows are its own); the result
+    /// does not depend on the thread count. Reuses the buffers: once they have held lists of
+    /// this size, a build allocates nothing (the pairs' buffer keeps an eighth spare).
+    pub fn build<T: Real>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
+        if grid.is_periodic() {
+            self.build_impl::<T, true>(grid, x, radius)
+        } else {
+            self.build_impl::<T, false>(grid, x, radius)
+        }
+    }
+
+    fn build_impl<T: Real, const P: bool>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
+        let n = grid.len();
+        debug_assert_eq!(x.len(), n);
+        let r2 = radius * radius;
+        // each point's neighbours, in cell-iteration order: `f(j)` for each
+        let row = |i: usize, cell: (usize, usize), f: &mut dyn FnMut(u32)| {
+            grid.for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
+                for (k, &xj) in x[s..e].iter().enumerate() {
+                    if (image - xj).length_squared() < r2 {
+                        f((s + k) as u32);
+                    }
+                }
+            });
+        };
+        self.start.resize(n + 1, 0);
+        self.start[0] = 0;
+        let serial = n < SERIAL_LEN;
+        // counts, into start[1..]
+        by_strips(
+            grid.strips(),
+            &mut self.start[1..],
+            0,
+            &|slot| slot,
+            serial,
+            &|strip, counts| {
+                grid.for_each_cell(strip.rows, |cx, cy, slots| {
+                    for i in slots {
+                        let mut c = 0u32;
+                        row(i, (cx, cy), &mut |_| c += 1);
+                        counts[i - strip.start] = c;
+                    }
+                })
+            },
+        );
+        for i in 0..n {
+            self.start[i + 1] += self.start[i];
+        }
+        let total = self.start[n] as usize;
+        if total > self.slots.capacity() {
+            self.slots
+                .reserve_exact(total + total / 8 - self.slots.len());
+        }
+        self.slots.resize(total, 0);
+        let start = &self.start;
+        by_strips(
+            grid.strips(),
+            &mut self.slots[..],
+            0,
+            &|slot| start[slot] as usize,
+            serial,
+            &|strip, out| {
+                let base = start[strip.start] as usize;
+                grid.for_each_cell(strip.rows, |cx, cy, slots| {
+                    for i in slots {
+                        let mut k = start[i] as usize - base;
+                        row(i, (cx, cy), &mut |j| {
+                            out[k] = j;
+                            k += 1;
+                        });
+                    }
+                })
+            },
+        );
+    }
+}
+
+/// Runs `f(strip, part)` for every strip, in parallel (or in turn with `serial`), `part` the
+/// piece of `out` from `cut(strip.start)` to the next strip's cut (`out` begins at `base`).
+/// Strips tile the slots in order, so the pieces are disjoint. Allocates nothing.
+fn by_strips<X: Send>(
+    strips: &[Strip],
+    out: &mut [X],
+    base: usize,
+    cut: &(impl Fn(usize) -> usize + Sync),
+    serial: bool,
+    f: &(impl Fn(&Strip, &mut [X]) + Sync),
+) {
+    match strips {
+        [] => {}
+        [s] => f(s, out),
+        _ => {
+            let mid = strips.len() / 2;
+            let at = cut(strips[mid].start);
+            let (l, r) = out.split_at_mut(at - base);
+            let (sl, sr) = strips.split_at(mid);
+            if serial {
+                by_strips(sl, l, base, cut, serial, f);
+                by_strips(sr, r, at, cut, serial, f);
+            } else {
+                rayon::join(
+                    || by_strips(sl, l, base, cut, serial, f),
+                    || by_strips(sr, r, at, cut, serial, f),
+                );
+            }
+        }
     }
 }

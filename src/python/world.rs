@@ -184,9 +184,12 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     sums to rest_density exactly, so scenes start at rest) or "seed" (m0 = rest_density
 ///     dx^2, the seed's, whose lattice error (+0.086 % with the cubic spline at h = dx) starts
 ///     every scene with a pressure kick). Default "lattice".
-///   neighbor_lists: record neighbour lists in the density pass and reuse them for the forces:
-///     about 12 % faster, about 65 bytes more per particle (h = dx). Default False; results are
-///     bitwise the same.
+///   neighbor_lists: Verlet neighbour lists: each particle's neighbours within the support
+///     radius plus a skin, built with the grid and read by every fluid pass until some particle
+///     has moved half the skin (the grid is not rebuilt in between). About 1.5x faster per step
+///     at 1M particles (2 threads), about 60 bytes more per particle (h = dx); the same pairs, so
+///     results differ from the default's by round-off. Default False.
+///   neighbor_skin: the lists' skin in units of h, 0 to 2 (0: rebuilt every step). Default 0.25.
 ///
 /// Threads: a world takes one call at a time. step() and step_until() release the GIL while
 /// they work, and a call on the same world from another thread meanwhile raises RuntimeError
@@ -287,7 +290,7 @@ impl SphWorld {
     #[pyo3(signature = (*, h=None, spacing=None, rest_density=None, gravity=None, viscosity=None,
                         gamma=None, sound_speed=None, dt=None, precision=None, domain=None,
                         eta=None, clamp_pressure=None, viscosity_form=None, threads=None,
-                        neighbor_lists=None, periodic=None, body_force=None, ramp_time=None,
+                        neighbor_lists=None, neighbor_skin=None, periodic=None, body_force=None, ramp_time=None,
                         wall_model=None, wall_slip=None, background_pressure=None,
                         particle_shifting=None, kernel=None, solver=None, time_step=None,
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
@@ -295,7 +298,8 @@ impl SphWorld {
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=0.0005, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
-                             threads=None, neighbor_lists=False, periodic=(False, False), \
+                             threads=None, neighbor_lists=False, neighbor_skin=0.25, \
+                             periodic=(False, False), \
                              body_force=(0.0, 0.0), ramp_time=0.0, wall_model='summation', \
                              wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
@@ -319,6 +323,7 @@ impl SphWorld {
         viscosity_form: Option<&Bound<'_, PyAny>>,
         threads: Option<&Bound<'_, PyAny>>,
         neighbor_lists: Option<&Bound<'_, PyAny>>,
+        neighbor_skin: Option<&Bound<'_, PyAny>>,
         periodic: Option<&Bound<'_, PyAny>>,
         body_force: Option<&Bound<'_, PyAny>>,
         ramp_time: Option<&Bound<'_, PyAny>>,
@@ -392,6 +397,7 @@ impl SphWorld {
             clamp_pressure: bool_arg("clamp_pressure", clamp_pressure, d.clamp_pressure)?,
             viscosity_form: choice_arg(viscosity_form)?,
             neighbor_lists: bool_arg("neighbor_lists", neighbor_lists, d.neighbor_lists)?,
+            neighbor_skin: float_arg("neighbor_skin", neighbor_skin, d.neighbor_skin)?,
             periodic,
             body_force: pair_arg(py, "body_force", body_force, d.body_force)?,
             ramp_time: float_arg("ramp_time", ramp_time, d.ramp_time)?,
@@ -578,8 +584,10 @@ impl SphWorld {
 
     /// The per-particle state the solver carries from step to step, as a dict from field name
     /// to a float64 array in insertion order: delta_sph {"densities"}, dfsph {"stiffness"}
-    /// (its warm start), wcsph {}. With set_solver_state, what a checkpoint needs beyond the
-    /// particles and the clock.
+    /// (its warm start), wcsph {}; with neighbor_lists, also "neighbor_build_x" and
+    /// "neighbor_build_y", where the particles were when the lists were built (a resumed run
+    /// rebuilds the same lists from them). With set_solver_state, what a checkpoint needs
+    /// beyond the particles and the clock.
     fn solver_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (name, values) in self.with_world(|world| with!(world, w => w.solver_state()))? {
@@ -640,6 +648,7 @@ impl SphWorld {
         d.set_item("viscosity_form", self.viscosity_form()?)?;
         d.set_item("threads", self.threads)?;
         d.set_item("neighbor_lists", p.neighbor_lists)?;
+        d.set_item("neighbor_skin", p.neighbor_skin)?;
         d.set_item("periodic", (p.periodic[0], p.periodic[1]))?;
         d.set_item("body_force", (p.body_force[0], p.body_force[1]))?;
         d.set_item("ramp_time", p.ramp_time)?;
@@ -1130,10 +1139,22 @@ impl SphWorld {
         Ok(array2(py, rows))
     }
 
-    /// Whether the force pass reuses the density pass's neighbour lists.
+    /// Whether the fluid passes read Verlet neighbour lists (see the class docstring).
     #[getter]
     fn neighbor_lists(&self) -> PyResult<bool> {
         self.with_world(|world| with!(world, w => w.params().neighbor_lists))
+    }
+
+    /// The neighbour lists' skin, in units of h.
+    #[getter]
+    fn neighbor_skin(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().neighbor_skin))
+    }
+
+    /// How many times the neighbour lists were built so far (0 without them).
+    #[getter]
+    fn neighbor_builds(&self) -> PyResult<u64> {
+        self.with_world(|world| with!(world, w => w.neighbor_builds()))
     }
 
     /// Worker threads of this world (None: the shared pool of all cores).

@@ -62,7 +62,6 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
                 wall_impedance: false,
             },
             &mut [],
-            false,
         );
         if ph.params.particle_shifting > 0.0 {
             self.grad_rho.resize(ph.fluid.len(), T::V::ZERO);
@@ -115,7 +114,7 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
             ForceMode::Continuity(diffusion),
             fluid,
             ph.walls.view(),
-            None,
+            ph.lists,
             &mut self.scratch,
             &mut self.rate,
             None,
@@ -183,9 +182,5 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
 
     fn density_phase(&self) -> &'static str {
         "continuity + diffusion"
-    }
-
-    fn records_lists(&self) -> bool {
-        false
     }
 }

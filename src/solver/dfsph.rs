@@ -144,7 +144,7 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
 
     /// The non-pressure forces; the pressure acceleration comes from the solves.
     fn forces(&mut self, ph: &mut Phase<'_, T, K>) {
-        ph.force_pass(crate::sph::ForceMode::NoPressure, &mut [], true);
+        ph.force_pass(crate::sph::ForceMode::NoPressure, &mut []);
     }
 
     fn solve_pressure(&mut self, ph: &mut Phase<'_, T, K>) {

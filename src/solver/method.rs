@@ -74,8 +74,8 @@ pub struct Phase<'a, T: Real, K: Kernel> {
     pub fluid_reach: Option<Aabb<T>>,
     /// The walls.
     pub walls: &'a mut Walls<T>,
-    /// Fluid neighbour lists (empty unless `params.neighbor_lists`).
-    pub lists: &'a mut NeighborLists,
+    /// The fluid's Verlet neighbour lists, built with the grid (with `params.neighbor_lists`).
+    pub lists: Option<&'a NeighborLists>,
     /// Fluid accelerations of the step in progress.
     pub acc: &'a mut Vec<T::V>,
     /// Bit t set for each rayon worker t that took part in the last force pass.
@@ -83,16 +83,9 @@ pub struct Phase<'a, T: Real, K: Kernel> {
 }
 
 impl<T: Real, K: Kernel> Phase<'_, T, K> {
-    /// Summation density of the fluid (recording neighbour lists when asked) and of the walls
-    /// within reach of it.
+    /// Summation density of the fluid (over the neighbour lists when the world has them) and
+    /// of the walls within reach of it.
     pub fn summation_density(&mut self) {
-        let lists = if self.params.neighbor_lists {
-            let stride = list_stride::<K>(self.params);
-            self.lists.resize(self.fluid.len(), stride);
-            Some(&mut *self.lists)
-        } else {
-            None
-        };
         sph::density(
             self.kernel,
             self.mass,
@@ -100,7 +93,7 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             self.grid,
             self.walls.view(),
             &mut self.fluid.rho,
-            lists,
+            self.lists,
         );
         self.wall_density();
     }
@@ -139,9 +132,8 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
     }
 
     /// The force pass in `mode`, into `acc` (and the density rate into `rate` with
-    /// [`ForceMode::Continuity`]). The neighbour lists are read when the density pass recorded
-    /// them.
-    pub fn force_pass(&mut self, mode: ForceMode<T>, rate: &mut [T], lists_recorded: bool) {
+    /// [`ForceMode::Continuity`]), over the neighbour lists when the world has them.
+    pub fn force_pass(&mut self, mode: ForceMode<T>, rate: &mut [T]) {
         // Adami walls' pressure is extrapolated from the fluid's, a force that is not the
         // gradient of an energy: in WCSPH's tank at rest it pumped the kinetic energy from
         // 1.5e-5 to 7e-2 m g H per particle in 10 s. Where the mode asks, their pairs carry
@@ -166,7 +158,7 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             mode,
             self.fluid.view(self.grid),
             walls,
-            (self.params.neighbor_lists && lists_recorded).then_some(&*self.lists),
+            self.lists,
             self.acc,
             rate,
             Some(self.threads),
@@ -215,13 +207,6 @@ pub fn restore_field<T: Real>(
         slots[slot] = T::from_f64(values[i as usize]);
     }
     Ok(())
-}
-
-/// Neighbour-list capacity per particle: 1.25 times the neighbours of a particle in a full
-/// lattice, pi (support / dx)^2 (a particle with more iterates cells instead).
-fn list_stride<K: Kernel>(params: &Params) -> usize {
-    let ratio = K::SUPPORT * params.h / params.resolved_spacing();
-    ((1.25 * std::f64::consts::PI * ratio * ratio).ceil() as usize).clamp(8, 4096)
 }
 
 /// One method's part in a step. Phases 2 and 3 run for the current positions when a step (or
@@ -335,11 +320,6 @@ pub trait Method<T: Real, K: Kernel>: Send + Sync {
 
     /// Whether the method has sound waves (a numerical sound speed bounds its time step).
     fn compressible(&self) -> bool {
-        true
-    }
-
-    /// Whether the density phase records neighbour lists (when asked) for the force pass.
-    fn records_lists(&self) -> bool {
         true
     }
 }

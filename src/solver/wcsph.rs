@@ -33,7 +33,6 @@ impl<T: Real, K: Kernel> Method<T, K> for Wcsph<T> {
                 wall_impedance: true,
             },
             &mut [],
-            true,
         );
     }
 

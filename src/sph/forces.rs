@@ -364,13 +364,21 @@ fn forces_impl<
                 *dj += t.drho_j;
             }
         };
-        match lists.and_then(|l| l.of(i)) {
-            // the recorded half shell, in the order cell iteration would visit it
-            Some(list) => {
-                for &j in list {
+        match lists {
+            // the listed half shell (within the support and a skin at the build), in the
+            // order cell iteration visited it then
+            Some(l) => {
+                for &j in l.of(i) {
                     let j = j as usize;
-                    let xij = fluid.grid.min_image_diff(xi, fluid.x[j]);
-                    add(j, xij, xij.length_squared(), w);
+                    let xij = if P {
+                        fluid.grid.min_image_diff(xi, fluid.x[j])
+                    } else {
+                        xi - fluid.x[j]
+                    };
+                    let r2 = xij.length_squared();
+                    if r2 < c.r2max {
+                        add(j, xij, r2, w);
+                    }
                 }
             }
             None => fluid

@@ -26,8 +26,14 @@ struct Blob {
 }
 
 /// A jittered lattice of `nx` x `ny` points (with two coincident pairs and, with `outlier`, a
-/// far point that makes the grid sparse), random velocities, densities and p / rho^2.
+/// far point that makes the grid sparse), random velocities, densities and p / rho^2, in a grid
+/// of cells of the support radius.
 fn blob(nx: usize, ny: usize, period: [bool; 2], outlier: bool, seed: u64) -> Blob {
+    blob_in(nx, ny, period, outlier, seed, 2.0 * H)
+}
+
+/// [`blob`] in a grid of cells of `cell` (at least the support radius).
+fn blob_in(nx: usize, ny: usize, period: [bool; 2], outlier: bool, seed: u64, cell: f64) -> Blob {
     let mut s = seed;
     let mut x = Vec::new();
     for j in 0..ny {
@@ -50,7 +56,7 @@ fn blob(nx: usize, ny: usize, period: [bool; 2], outlier: bool, seed: u64) -> Bl
         .collect();
     let rho: Vec<f64> = (0..n).map(|_| uniform(&mut s, 950.0, 1050.0)).collect();
     let pr: Vec<f64> = (0..n).map(|_| uniform(&mut s, 0.0, 2e-3)).collect();
-    let mut grid = CellGrid::new(2.0 * H);
+    let mut grid = CellGrid::new(cell);
     let size = [nx as f64 * DX, ny as f64 * DX];
     let mut p = [None, None];
     for a in 0..2 {
@@ -127,6 +133,24 @@ fn run_forces(
     (acc, drho)
 }
 
+/// Moves every point of `b` by a random displacement shorter than `max` (one that would cross
+/// a periodic seam is not made: the world rebuilds its lists when a particle wraps), the grid
+/// left as it was, as between two builds of Verlet lists.
+fn displace(b: &mut Blob, max: f64, seed: u64) {
+    let mut s = seed;
+    for x in b.x.iter_mut() {
+        let (r, a) = (
+            uniform(&mut s, 0.0, max),
+            uniform(&mut s, 0.0, std::f64::consts::TAU),
+        );
+        let y = *x + DVec2::new(r * a.cos(), r * a.sin());
+        let inside = (0..2).all(|k| b.period[k].is_none_or(|p| (0.0..p).contains(&y[k])));
+        if inside {
+            *x = y;
+        }
+    }
+}
+
 fn min_image(b: &Blob, mut d: DVec2) -> DVec2 {
     for a in 0..2 {
         if let Some(p) = b.period[a] {
@@ -147,8 +171,18 @@ fn density_and_forces_equal_direct_sums() {
         ([true, true], false),
         ([false, false], true),
     ];
-    for (c, &(period, outlier)) in cases.iter().enumerate() {
-        let b = blob(40, 37, period, outlier, 17 + c as u64);
+    // skin 0: lists of the support radius, bitwise the cells' pairs; skin 0.3: lists and cells
+    // of 1.3 support radii, the points then moved by up to 0.49 of the skin (a Verlet list
+    // between builds): both must still find every pair within the support
+    let runs = cases.iter().flat_map(|&c| [(c, 0.0), (c, 0.3)]).enumerate();
+    for (c, ((period, outlier), skin)) in runs {
+        let reach = 2.0 * H * (1.0 + skin);
+        let mut b = blob_in(40, 37, period, outlier, 17 + c as u64, reach);
+        let mut lists = NeighborLists::default();
+        lists.build(&b.grid, &b.x, reach);
+        if skin > 0.0 {
+            displace(&mut b, 0.49 * skin * 2.0 * H, 99 + c as u64);
+        }
         let n = b.x.len();
         assert!(
             b.grid.strips().len() >= 4,
@@ -168,29 +202,34 @@ fn density_and_forces_equal_direct_sums() {
             .collect();
         let mut rho = vec![0.0; n];
         density(&k, mass, &b.x, &b.grid, None, &mut rho, None);
-        let mut lists = NeighborLists::default();
-        lists.resize(n, 40);
         let mut rho_l = vec![0.0; n];
-        density(&k, mass, &b.x, &b.grid, None, &mut rho_l, Some(&mut lists));
-        assert_eq!(rho, rho_l, "case {c}: lists change the density");
+        density(&k, mass, &b.x, &b.grid, None, &mut rho_l, Some(&lists));
+        if skin == 0.0 {
+            // the lists hold the pairs in the order the cells give them
+            assert_eq!(rho, rho_l, "case {c}: lists change the density");
+        }
         // positive terms: the sums agree to (m + 4) u of the value (see the forces below)
         for i in 0..n {
             let m = pairs(i).len() as f64 + 1.0;
             let tol = 4.0 * (m + 4.0) * f64::EPSILON / 2.0 * reference[i];
             assert!((rho[i] - reference[i]).abs() <= tol, "case {c}, rho {i}");
+            assert!(
+                (rho_l[i] - reference[i]).abs() <= tol,
+                "case {c}, lists' rho {i}"
+            );
         }
-        // every pair once: the lists hold half of all pairs
-        let listed: usize = (0..n).map(|i| lists.of(i).map_or(0, |l| l.len())).sum();
-        let all: usize = (0..n)
-            .map(|i| pairs(i).iter().filter(|(_, d)| *d != DVec2::ZERO).count())
-            .sum();
-        assert_eq!(2 * listed, all, "case {c}");
+        if skin == 0.0 {
+            // every pair once: the lists hold half of all pairs (coincident ones included)
+            let listed = lists.pairs();
+            let all: usize = (0..n).map(|i| pairs(i).len()).sum();
+            assert_eq!(2 * listed, all, "case {c}");
+        }
         // forces in each mode and viscosity form
         for (mode, form) in MODES {
             let (acc, drho) = run_forces(&k, &b, (mode, form), None, None);
             let (acc_l, drho_l) = run_forces(&k, &b, (mode, form), Some(&lists), None);
-            assert_eq!(acc, acc_l, "case {c}: lists change the forces");
-            if matches!(mode, ForceMode::Continuity(_)) {
+            if skin == 0.0 {
+                assert_eq!(acc, acc_l, "case {c}: lists change the forces");
                 assert_eq!(drho, drho_l, "case {c}: lists change the density rate");
             }
             // recursive summation of m terms errs by at most (m - 1) u sum |t| (Higham 2002,
@@ -232,19 +271,21 @@ fn density_and_forces_equal_direct_sums() {
                     }
                 }
                 let bound = |abs: f64| 4.0 * (m + 4.0) * u * abs;
-                assert!(
-                    (acc[i] - a).length() <= bound(abs_a),
-                    "case {c} {mode:?} {form:?}: acc {i}: {} vs {a}",
-                    acc[i]
-                );
-                if matches!(mode, ForceMode::Continuity(_)) {
+                for (acc, drho, how) in [(&acc, &drho, "cells"), (&acc_l, &drho_l, "lists")] {
                     assert!(
-                        (drho[i] - d).abs() <= bound(abs_d),
-                        "case {c}: drho {i}: {} vs {d}",
-                        drho[i]
+                        (acc[i] - a).length() <= bound(abs_a),
+                        "case {c} {mode:?} {form:?} {how}: acc {i}: {} vs {a}",
+                        acc[i]
                     );
-                } else {
-                    assert!(drho.iter().all(|&d| d == 0.0), "drho untouched");
+                    if matches!(mode, ForceMode::Continuity(_)) {
+                        assert!(
+                            (drho[i] - d).abs() <= bound(abs_d),
+                            "case {c} {how}: drho {i}: {} vs {d}",
+                            drho[i]
+                        );
+                    } else {
+                        assert!(drho.iter().all(|&d| d == 0.0), "drho untouched");
+                    }
                 }
             }
         }
