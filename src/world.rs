@@ -1060,8 +1060,22 @@ impl<T: Real, K: Kernel> World<T, K> {
                 let mut ys = vec![T::ZERO; n];
                 let id = &self.fluid.id;
                 let finite = |v: f64| v.is_finite();
-                restore_field(&[bx.clone()], BUILD_X, id, &mut xs, finite, "finite")?;
-                restore_field(&[by.clone()], BUILD_Y, id, &mut ys, finite, "finite")?;
+                restore_field(
+                    std::slice::from_ref(bx),
+                    BUILD_X,
+                    id,
+                    &mut xs,
+                    finite,
+                    "finite",
+                )?;
+                restore_field(
+                    std::slice::from_ref(by),
+                    BUILD_Y,
+                    id,
+                    &mut ys,
+                    finite,
+                    "finite",
+                )?;
                 Some(
                     xs.into_iter()
                         .zip(ys)
