@@ -1,6 +1,6 @@
 //! Criterion benchmarks: `World::step` as users run it for every solver (group `world_step`:
-//! wcsph, delta_sph and dfsph with its adaptive dt, f32 and f64, 10k, 100k and 1M fluid
-//! particles, 2 threads); and for WCSPH each phase of a step, the phases in sequence (`step`:
+//! wcsph, delta_sph and dfsph with its adaptive dt, each with the default Verlet neighbour lists
+//! and without them (`_cells`), f32 and f64, 10k, 100k and 1M fluid particles, 2 threads); and for WCSPH each phase of a step, the phases in sequence (`step`:
 //! WCSPH's phases called one by one), and the bare neighbour pass (sum W over the fluid pairs in
 //! half shells, nothing else: the floor a step is measured against), on a dam break of about
 //! 10k, 100k, 1M and 4M fluid particles, f32 and f64, 1 and 2 threads.
@@ -65,15 +65,15 @@ fn bench_precision<T: Real>(c: &mut Criterion) {
             group.bench_function(BenchmarkId::new("gather", &id), |b| {
                 b.iter(|| pool.install(|| run.world.gather_pass(&mut out)))
             });
-            let lists = Params {
-                neighbor_lists: true,
+            let cells = Params {
+                neighbor_lists: false,
                 ..Params::default()
             };
-            let mut with_lists =
-                Rewinding::new(pool.install(|| common::dam_break::<T>(n, lists)), REWIND);
-            group.bench_function(BenchmarkId::new("step_lists", &id), |b| {
+            let mut with_cells =
+                Rewinding::new(pool.install(|| common::dam_break::<T>(n, cells)), REWIND);
+            group.bench_function(BenchmarkId::new("step_cells", &id), |b| {
                 b.iter_custom(|iters| {
-                    pool.install(|| (0..iters).map(|_| with_lists.step(None)).sum())
+                    pool.install(|| (0..iters).map(|_| with_cells.step(None)).sum())
                 })
             });
             group.finish();
@@ -161,6 +161,17 @@ fn bench_world_step<T: Real>(c: &mut Criterion) {
             },
         ),
     ];
+    // each again without the neighbour lists (cells searched every step)
+    let solvers: Vec<(String, Params)> = solvers
+        .into_iter()
+        .flat_map(|(name, p)| {
+            let cells = Params {
+                neighbor_lists: false,
+                ..p.clone()
+            };
+            [(name.to_string(), p), (format!("{name}_cells"), cells)]
+        })
+        .collect();
     for &n in &SIZES[..3] {
         for (name, params) in &solvers {
             let mut run = Rewinding::new(

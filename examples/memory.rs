@@ -2,7 +2,7 @@
 //! /proc/self/status, VmHWM and VmRSS) minus what the process held before the world was built,
 //! divided by the number of fluid particles, after a few steps of the benchmark dam break.
 //!
-//!     cargo run --release --example memory -- [N [f32|f64 [STEPS [lists]]]]
+//!     cargo run --release --example memory -- [N [f32|f64 [STEPS [lists|cells]]]]
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -44,7 +44,7 @@ fn run<T: Real>(n: usize, steps: u64, lists: bool) {
         w.n_fluid(),
         w.n_boundary(),
         T::NAME,
-        if lists { ", neighbour lists" } else { "" },
+        if lists { "" } else { ", cells (no neighbour lists)" },
         (peak - before) / nf,
         (rss - before) / nf,
         before / 1e6,
@@ -56,7 +56,8 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let n = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(1_000_000);
     let steps = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let lists = a.get(4).is_some_and(|s| s == "lists");
+    // the default: Verlet neighbour lists; "cells" searches the cells every step
+    let lists = a.get(4).is_none_or(|s| s != "cells");
     match a.get(2).map(String::as_str) {
         Some("f32") => run::<f32>(n, steps, lists),
         _ => run::<f64>(n, steps, lists),

@@ -1,6 +1,6 @@
 //! Time each phase of a step on the benchmark dam break (see benches/common):
 //!
-//!     cargo run --release --example profile -- [N [f32|f64 [THREADS [STEPS [lists]]]]]
+//!     cargo run --release --example profile -- [N [f32|f64 [THREADS [STEPS [lists|cells]]]]]
 //!
 //! Prints the median time of each phase over STEPS steps, and of the whole step.
 
@@ -63,7 +63,8 @@ fn main() {
     let n = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let threads = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
     let steps = a.get(4).and_then(|s| s.parse().ok()).unwrap_or(20);
-    let lists = a.get(5).is_some_and(|s| s == "lists");
+    // the default: Verlet neighbour lists; "cells" searches the cells every step
+    let lists = a.get(5).is_none_or(|s| s != "cells");
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()

@@ -313,7 +313,8 @@ pub struct Params {
     /// Verlet neighbour lists: each particle's neighbours within the support radius plus a
     /// skin of `neighbor_skin` h, built with the grid and read by the fluid passes of every
     /// step until some particle has moved half the skin (docs/performance.md measures the
-    /// trade). Off: every step rebuilds the grid and the passes search its cells.
+    /// trade: about 1.3x faster per step, about 60 bytes more per particle). Off: every step
+    /// rebuilds the grid and the passes search its cells. Default on.
     pub neighbor_lists: bool,
     /// The neighbour lists' skin, in units of h (>= 0): a larger skin lists more pairs and
     /// rebuilds less often. 0 rebuilds every step.
@@ -381,7 +382,7 @@ impl Default for Params {
             domain: None,
             clamp_pressure: true,
             viscosity_form: ViscosityForm::Symmetric,
-            neighbor_lists: false,
+            neighbor_lists: true,
             neighbor_skin: 0.25,
             periodic: [false, false],
             body_force: [0.0, 0.0],

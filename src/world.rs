@@ -18,7 +18,7 @@ use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES, MIN_LEN}
 use crate::preflight::{self, Checks, Finding};
 use crate::probes::{self, Field, Probe};
 use crate::real::{vec_from, vec_to, Real, Vector};
-use crate::solver::{restore_field, Methods, Phase, SolverStats};
+use crate::solver::{Methods, Phase, SolverStats};
 use crate::sph::{self, Fault, Shifting};
 use crate::timestep::{self, StepLimits};
 use rayon::prelude::*;
@@ -106,11 +106,6 @@ struct Verlet<T: Real> {
     /// Builds so far.
     builds: u64,
 }
-
-/// Solver-state fields of the neighbour lists' build positions (x and y, local coordinates),
-/// carried by checkpoints so that a resumed run rebuilds the grid and lists it had.
-const BUILD_X: &str = "neighbor_build_x";
-const BUILD_Y: &str = "neighbor_build_y";
 
 /// Which pre-flight checks are due before the next step (ordered: a later one includes the
 /// earlier).
@@ -1018,84 +1013,70 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// The per-particle state the solver carries across steps, by name, in insertion order
     /// (delta_sph: "densities"; dfsph: "stiffness", its warm start; wcsph: none).
-    /// With neighbour lists, also the positions the lists were built from (see
-    /// [`BUILD_X`]), once built.
     pub fn solver_state(&self) -> Vec<(&'static str, Vec<f64>)> {
-        let mut state = self.method.get_ref::<K>().state(&self.fluid);
-        if self.params.neighbor_lists && self.verlet.built {
-            let id = &self.fluid.id;
-            let x0 = &self.verlet.x_build;
-            let by_id = |c: fn(T::V) -> T| {
-                let mut v = vec![0.0; id.len()];
-                for (s, &i) in id.iter().enumerate() {
-                    v[i as usize] = c(x0[s]).to_f64();
-                }
-                v
-            };
-            state.push((BUILD_X, by_id(|p| p.x())));
-            state.push((BUILD_Y, by_id(|p| p.y())));
-        }
-        state
+        self.method.get_ref::<K>().state(&self.fluid)
+    }
+
+    /// Where the fluid particles were when the neighbour lists were built (local coordinates,
+    /// insertion order; None without lists or before their first build): with
+    /// [`World::set_neighbor_state`], what a checkpoint needs so that a resumed run rebuilds the
+    /// grid and the lists the saved one had, and continues bitwise identically.
+    pub fn neighbor_state(&self) -> Option<Vec<[f64; 2]>> {
+        (self.params.neighbor_lists && self.verlet.built).then(|| {
+            let mut v = vec![[0.0; 2]; self.fluid.len()];
+            for (s, &i) in self.fluid.id.iter().enumerate() {
+                v[i as usize] = vec_to::<T>(self.verlet.x_build[s]);
+            }
+            v
+        })
     }
 
     /// Restores [`World::solver_state`] (as when loading a checkpoint). On error nothing
     /// changes.
     pub fn set_solver_state(&mut self, state: &[(&str, Vec<f64>)]) -> Result<(), SphError> {
-        let (build, own): (Vec<_>, Vec<_>) = state
-            .iter()
-            .cloned()
-            .partition(|(name, _)| *name == BUILD_X || *name == BUILD_Y);
-        let n = self.fluid.len();
-        let x0 = match build.as_slice() {
-            [] => None,
-            _ if !self.params.neighbor_lists => {
-                return Err(SphError::invalid(
-                    "state",
-                    format!("{BUILD_X} and {BUILD_Y} need a world with neighbor_lists"),
-                ))
-            }
-            [a, b] if a.0 != b.0 => {
-                let (bx, by) = if a.0 == BUILD_X { (a, b) } else { (b, a) };
-                let mut xs = vec![T::ZERO; n];
-                let mut ys = vec![T::ZERO; n];
-                let id = &self.fluid.id;
-                let finite = |v: f64| v.is_finite();
-                restore_field(
-                    std::slice::from_ref(bx),
-                    BUILD_X,
-                    id,
-                    &mut xs,
-                    finite,
-                    "finite",
-                )?;
-                restore_field(
-                    std::slice::from_ref(by),
-                    BUILD_Y,
-                    id,
-                    &mut ys,
-                    finite,
-                    "finite",
-                )?;
-                Some(
-                    xs.into_iter()
-                        .zip(ys)
-                        .map(|(x, y)| T::V::new(x, y))
-                        .collect(),
-                )
-            }
-            _ => {
-                return Err(SphError::invalid(
-                    "state",
-                    format!("{BUILD_X} and {BUILD_Y} come together"),
-                ))
-            }
-        };
-        self.method.get::<K>().set_state(&mut self.fluid, &own)?;
-        if let Some(x0) = x0 {
-            self.verlet.x_build = x0;
-            self.verlet.built = false;
-            self.verlet.restored = true;
+        self.method.get::<K>().set_state(&mut self.fluid, state)?;
+        self.fresh = false;
+        Ok(())
+    }
+
+    /// Restores [`World::neighbor_state`]: the next step builds the grid and the lists from
+    /// these positions (one finite point per fluid particle, insertion order) and then goes on
+    /// as a run whose lists were built there. On error nothing changes.
+    pub fn set_neighbor_state(&mut self, build: &[[f64; 2]]) -> Result<(), SphError> {
+        if !self.params.neighbor_lists {
+            return Err(SphError::invalid(
+                "state",
+                "neighbour-list build positions need a world with neighbor_lists",
+            ));
         }
+        if build.len() != self.fluid.len() {
+            return Err(SphError::invalid(
+                "state",
+                format!(
+                    "has {} build positions for {} fluid particles",
+                    build.len(),
+                    self.fluid.len()
+                ),
+            ));
+        }
+        if let Some(p) = build
+            .iter()
+            .find(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
+            return Err(SphError::invalid(
+                "state",
+                format!("build positions must be finite, got {p:?}"),
+            ));
+        }
+        let x0: Vec<T::V> = self
+            .fluid
+            .id
+            .iter()
+            .map(|&i| vec_from::<T>(build[i as usize]))
+            .collect();
+        self.verlet.x_build = x0;
+        self.verlet.built = false;
+        self.verlet.restored = true;
         self.fresh = false;
         Ok(())
     }
@@ -1342,6 +1323,7 @@ fn norm(a: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::Solver;
     use crate::sampling::{box_walls, lattice};
     use crate::testutil::uniform;
 
@@ -1432,20 +1414,21 @@ mod tests {
     #[test]
     fn neighbour_lists_follow_the_cells_and_rebuild_past_half_the_skin() {
         // the same pairs, summed in the order of the lists' build instead of this step's
-        // cells: the runs differ by round-off only. 40 steps of a jittered blob moving at up
-        // to 1.4 (dx = 0.5): the lists are reused, and rebuilt once some particle has moved
-        // half the skin (0.25 h / 2 = 0.0625), which 0.1 s takes
-        let run = |lists: bool, steps: u64| {
+        // cells: the runs differ by round-off only, for every solver. 200 steps of a jittered
+        // blob moving at up to 1.4 (dx = 0.5) in a box: the lists are reused, and rebuilt once
+        // some particle has moved half the skin (0.25 h / 2 = 0.0625)
+        let run = |solver: Solver, lists: bool| {
             let params = Params {
                 neighbor_lists: lists,
                 gravity: [0.0, -9.8],
+                solver,
                 ..no_gravity()
             };
             let mut w = blob::<f64>(params, 30, 9);
             w.add_boundary(&box_walls([-2.0, -2.0], [19.0, 19.0], 0.5, 2).unwrap())
                 .unwrap();
             let mut builds = Vec::new();
-            for _ in 0..steps {
+            for _ in 0..200 {
                 w.step().unwrap();
                 builds.push(w.neighbor_builds());
                 if lists {
@@ -1465,17 +1448,27 @@ mod tests {
             }
             (w.positions(), w.densities(), builds)
         };
-        let (x_cells, rho_cells, none) = run(false, 200);
-        let (x_lists, rho_lists, builds) = run(true, 200);
-        assert!(none.iter().all(|&b| b == 0), "no lists, no builds");
-        assert!(largest_gap(&x_cells, &x_lists) < 1e-9, "positions");
-        for (a, b) in rho_cells.iter().zip(&rho_lists) {
-            assert!((a - b).abs() < 1e-9 * a, "densities {a} {b}");
+        for solver in [Solver::Wcsph, Solver::DeltaSph, Solver::Dfsph] {
+            let (x_cells, rho_cells, none) = run(solver, false);
+            let (x_lists, rho_lists, builds) = run(solver, true);
+            assert!(none.iter().all(|&b| b == 0), "no lists, no builds");
+            let gap = largest_gap(&x_cells, &x_lists);
+            let drho = rho_cells
+                .iter()
+                .zip(&rho_lists)
+                .map(|(a, b)| (a - b).abs() / a)
+                .fold(0.0, f64::max);
+            assert!(gap < 1e-9, "{solver:?}: positions {gap}");
+            assert!(drho < 1e-9, "{solver:?}: densities {drho}");
+            // built at the first step, reused, rebuilt as the blob moves (DFSPH's blob, whose
+            // jitter its pressure removes at once, moves fastest: about 90 builds)
+            assert_eq!(builds[0], 1);
+            let last = *builds.last().unwrap();
+            assert!(
+                (2..200).contains(&last),
+                "{solver:?}: {last} builds in 200 steps"
+            );
         }
-        // built at the first step, reused, rebuilt a few times as the blob moves
-        assert_eq!(builds[0], 1);
-        let last = *builds.last().unwrap();
-        assert!((2..50).contains(&last), "{last} builds in 200 steps");
     }
 
     #[test]

@@ -27,7 +27,9 @@
 //! when the impedance stopped acting where the walls' gradient sum cancels (a particle with
 //! walls on both sides in reach: its normal was round-off), and wcsph/neighbor-lists when the
 //! lists became Verlet lists with a skin, built with the grid and reused until a particle has
-//! moved half the skin (the same pairs summed in the build's order). They are not a statement that the results are right (the
+//! moved half the skin (the same pairs summed in the build's order), and every other run when
+//! those lists became the default (wcsph/cells keeps the cells, and its digests are the
+//! earlier default's). They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -258,8 +260,8 @@ fn scenes() -> Vec<(String, String, Scene)> {
         options.push((name, s));
     }
     let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
-    s.params.neighbor_lists = true;
-    options.push(("wcsph/neighbor-lists", s));
+    s.params.neighbor_lists = false;
+    options.push(("wcsph/cells", s));
     let mut s = base(Solver::Wcsph, cubic, WallModel::Summation);
     s.params.sound_speed = None;
     s.params.sound_speed_rule = SoundSpeedRule::Seed;
@@ -280,118 +282,118 @@ fn scenes() -> Vec<(String, String, Scene)> {
 
 /// (scene, precision, digest), recorded before the restructuring.
 const EXPECTED: &[(&str, &str, u64)] = &[
-    ("wcsph/cubic_spline/summation", "f64", 0x8a17db4c1ad7b144),
-    ("wcsph/cubic_spline/summation", "f32", 0x7ca8ba85aa590d33),
-    ("wcsph/cubic_spline/adami", "f64", 0xf163c07935b86daa),
-    ("wcsph/cubic_spline/adami", "f32", 0x17547d7d002a9f2a),
-    ("wcsph/wendland_c2/summation", "f64", 0xd7ea533b2c135f91),
-    ("wcsph/wendland_c2/summation", "f32", 0x35fd5f10afdb7085),
-    ("wcsph/wendland_c2/adami", "f64", 0x284b7eb699216edc),
-    ("wcsph/wendland_c2/adami", "f32", 0x082cd11f03b1faac),
-    ("wcsph/quintic_spline/summation", "f64", 0xcca94af030222913),
-    ("wcsph/quintic_spline/summation", "f32", 0xdfb73d92c1df4352),
-    ("wcsph/quintic_spline/adami", "f64", 0xcff61f99a3c0f66d),
-    ("wcsph/quintic_spline/adami", "f32", 0xc040f6e860883b70),
+    ("wcsph/cubic_spline/summation", "f64", 0xbbf41c2dcf9d5d16),
+    ("wcsph/cubic_spline/summation", "f32", 0xa95215128bdc9291),
+    ("wcsph/cubic_spline/adami", "f64", 0xdfe97e301830b985),
+    ("wcsph/cubic_spline/adami", "f32", 0x3d154ff290435411),
+    ("wcsph/wendland_c2/summation", "f64", 0xa61f6ca3cb081cbd),
+    ("wcsph/wendland_c2/summation", "f32", 0x500f6d8b42baa9c5),
+    ("wcsph/wendland_c2/adami", "f64", 0xaaf7f4d1d8afe4ac),
+    ("wcsph/wendland_c2/adami", "f32", 0x7e1aac242dffedea),
+    ("wcsph/quintic_spline/summation", "f64", 0x9a2dda34da9fdcde),
+    ("wcsph/quintic_spline/summation", "f32", 0x90ec1d2918fca50e),
+    ("wcsph/quintic_spline/adami", "f64", 0x560b1f6914d01425),
+    ("wcsph/quintic_spline/adami", "f32", 0x1992453e39795f84),
     (
         "delta_sph/cubic_spline/summation",
         "f64",
-        0x651be0e6c28890a1,
+        0x62fdfac95cfcc0e6,
     ),
     (
         "delta_sph/cubic_spline/summation",
         "f32",
-        0x18e1dc45f8289150,
+        0x8a977badb3d3d646,
     ),
-    ("delta_sph/cubic_spline/adami", "f64", 0x4326ab92b63b84aa),
-    ("delta_sph/cubic_spline/adami", "f32", 0x6c9672414822bf82),
-    ("delta_sph/wendland_c2/summation", "f64", 0x869c34b1434ad467),
-    ("delta_sph/wendland_c2/summation", "f32", 0xe5e82f6a1beebb38),
-    ("delta_sph/wendland_c2/adami", "f64", 0xb21b3cd2f33113b8),
-    ("delta_sph/wendland_c2/adami", "f32", 0xac86ef8ca3677c62),
+    ("delta_sph/cubic_spline/adami", "f64", 0x14d1b91535a780a4),
+    ("delta_sph/cubic_spline/adami", "f32", 0xf9bfe9b169f4ede3),
+    ("delta_sph/wendland_c2/summation", "f64", 0xbab5351a90508af9),
+    ("delta_sph/wendland_c2/summation", "f32", 0x017e864c903d7e92),
+    ("delta_sph/wendland_c2/adami", "f64", 0x21bfdb905d675284),
+    ("delta_sph/wendland_c2/adami", "f32", 0x2de6b4ab64cb368e),
     (
         "delta_sph/quintic_spline/summation",
         "f64",
-        0xacba760a7f20d5ca,
+        0x3dfb83846888e583,
     ),
     (
         "delta_sph/quintic_spline/summation",
         "f32",
-        0x9e30750be6bf8d44,
+        0x9fd93779cbad16f8,
     ),
-    ("delta_sph/quintic_spline/adami", "f64", 0x898473925e5c68d6),
-    ("delta_sph/quintic_spline/adami", "f32", 0xed059f5d790985da),
-    ("dfsph/cubic_spline/summation", "f64", 0xb1ed4f428fb7e650),
-    ("dfsph/cubic_spline/summation", "f32", 0x532a90e74a802c16),
-    ("dfsph/cubic_spline/adami", "f64", 0xcfb4f1d8e1786fff),
-    ("dfsph/cubic_spline/adami", "f32", 0xcdf78c41984ffec8),
-    ("dfsph/wendland_c2/summation", "f64", 0xefb3e92de1a80253),
-    ("dfsph/wendland_c2/summation", "f32", 0xeed281ac5df396e4),
-    ("dfsph/wendland_c2/adami", "f64", 0xc02f8bb115999e7a),
-    ("dfsph/wendland_c2/adami", "f32", 0xcb2db59c367f816b),
-    ("dfsph/quintic_spline/summation", "f64", 0xb1a468683be16332),
-    ("dfsph/quintic_spline/summation", "f32", 0xa387a1c9c48a12eb),
-    ("dfsph/quintic_spline/adami", "f64", 0xf7932e55b7aa6ece),
-    ("dfsph/quintic_spline/adami", "f32", 0x8707a5df7f59829d),
-    ("wcsph/adaptive", "f64", 0x21b65ac43bdc558d),
-    ("wcsph/adaptive", "f32", 0xea8d6b25f80a1e71),
-    ("delta_sph/adaptive", "f64", 0x5e7cef5c4a287913),
-    ("delta_sph/adaptive", "f32", 0x791e745d5a98bf61),
-    ("dfsph/adaptive", "f64", 0x9db43022ac264a06),
-    ("dfsph/adaptive", "f32", 0xc6d83ca61b30e478),
-    ("wcsph/periodic-shifting", "f64", 0xe64aa1ccac5cd4b0),
-    ("wcsph/periodic-shifting", "f32", 0xa838dc9a0ca04dee),
-    ("delta_sph/periodic-shifting", "f64", 0x8497600a98b84f7b),
-    ("delta_sph/periodic-shifting", "f32", 0x8339d5d3006bf7e3),
+    ("delta_sph/quintic_spline/adami", "f64", 0xc5e43d8c2f5b8c8f),
+    ("delta_sph/quintic_spline/adami", "f32", 0xe0b17493679bffbf),
+    ("dfsph/cubic_spline/summation", "f64", 0xa7ee0787a0904eb4),
+    ("dfsph/cubic_spline/summation", "f32", 0x112f441ec2242e68),
+    ("dfsph/cubic_spline/adami", "f64", 0xf6191e362776d629),
+    ("dfsph/cubic_spline/adami", "f32", 0x8d689d0735853dcb),
+    ("dfsph/wendland_c2/summation", "f64", 0xaf7dc9ab4d8bd67c),
+    ("dfsph/wendland_c2/summation", "f32", 0x5dc411d51c86a427),
+    ("dfsph/wendland_c2/adami", "f64", 0x0eb05f4a3e15f918),
+    ("dfsph/wendland_c2/adami", "f32", 0x3270beef4c059c3d),
+    ("dfsph/quintic_spline/summation", "f64", 0x6273823ac18dc9fb),
+    ("dfsph/quintic_spline/summation", "f32", 0xdf270ff6189d41ab),
+    ("dfsph/quintic_spline/adami", "f64", 0xb9caaae183c80590),
+    ("dfsph/quintic_spline/adami", "f32", 0xa5a55781bb3cb41a),
+    ("wcsph/adaptive", "f64", 0x5d64c98aa3bfccbe),
+    ("wcsph/adaptive", "f32", 0xb4964c56c759cc80),
+    ("delta_sph/adaptive", "f64", 0xaabef605cfffef6b),
+    ("delta_sph/adaptive", "f32", 0xe35ad43aa2d1e53d),
+    ("dfsph/adaptive", "f64", 0x048265b2bdbc485b),
+    ("dfsph/adaptive", "f32", 0xc355e4565ae05b1a),
+    ("wcsph/periodic-shifting", "f64", 0xd5ad337388ef6472),
+    ("wcsph/periodic-shifting", "f32", 0x7abe3016e67c9167),
+    ("delta_sph/periodic-shifting", "f64", 0x1da76503451cd230),
+    ("delta_sph/periodic-shifting", "f32", 0xa75c44c96ea4fe19),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",
-        0xe11a740f5c576df6,
+        0xd1470c4ea63c7177,
     ),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f32",
-        0x4cac95d6acb047ea,
+        0xb7b90af19b1fbce7,
     ),
     (
         "wcsph/free-slip-unclamped-background",
         "f64",
-        0x4e4658cd37d5e73d,
+        0x7fe871c842e4d3a7,
     ),
     (
         "wcsph/free-slip-unclamped-background",
         "f32",
-        0xfff38bcc5710bbac,
+        0x758e16a378ad9f31,
     ),
-    ("dfsph/moving-walls", "f64", 0x3ae230a1ca39e366),
-    ("dfsph/moving-walls", "f32", 0x648482d0f8d8b6ed),
-    ("delta_sph/moving-walls-inviscid", "f64", 0x2166235f94932b0c),
-    ("delta_sph/moving-walls-inviscid", "f32", 0x720e2b5e12540324),
+    ("dfsph/moving-walls", "f64", 0xa1a5b8e53793fd94),
+    ("dfsph/moving-walls", "f32", 0xdee69ee6dcaa0a43),
+    ("delta_sph/moving-walls-inviscid", "f64", 0xbee2210bf190f9d4),
+    ("delta_sph/moving-walls-inviscid", "f32", 0xfc88d69dbbbc8d4f),
     (
         "seed-mass/wcsph/cubic_spline/summation",
         "f64",
-        0x6a71e6ffda2e3a50,
+        0x6ee47ccbe7d02110,
     ),
     (
         "seed-mass/wcsph/cubic_spline/summation",
         "f32",
-        0x9a073935e88f45af,
+        0x59d94018dafc4f08,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f64",
-        0x2be804f61eff20b6,
+        0xb0d0e74c7bcc914f,
     ),
     (
         "seed-mass/dfsph/quintic_spline/summation",
         "f32",
-        0x1601218154e6c417,
+        0x6c426e8db13fe4d4,
     ),
-    ("wcsph/neighbor-lists", "f64", 0xbbf41c2dcf9d5d16),
-    ("wcsph/neighbor-lists", "f32", 0xa95215128bdc9291),
-    ("wcsph/seed-sound-speed", "f64", 0x0bcac7d500e96761),
-    ("wcsph/seed-sound-speed", "f32", 0x24e8468105bb8b53),
-    ("wcsph/divergence", "f64", 0xd03fe7c1a8db3bcd),
-    ("wcsph/divergence", "f32", 0xe8b8b15c5e9c2be2),
+    ("wcsph/cells", "f64", 0x8a17db4c1ad7b144),
+    ("wcsph/cells", "f32", 0x7ca8ba85aa590d33),
+    ("wcsph/seed-sound-speed", "f64", 0xa40ae319bb6d77ee),
+    ("wcsph/seed-sound-speed", "f32", 0xdc4db909fb229b5d),
+    ("wcsph/divergence", "f64", 0x9209e8eb8ed0984f),
+    ("wcsph/divergence", "f32", 0xf1ec4c5047b5d374),
 ];
 
 #[test]

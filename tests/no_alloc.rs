@@ -95,13 +95,16 @@ fn steps_do_not_allocate_once_warm() {
         ..Params::default()
     };
     assert_warm_steps_do_not_allocate("dfsph", dfsph);
-    // neighbour lists: reused, and (no skin) rebuilt every step
-    for skin in [0.25, 0.0] {
-        let lists = Params {
-            neighbor_lists: true,
-            neighbor_skin: skin,
-            ..Params::default()
-        };
-        assert_warm_steps_do_not_allocate("wcsph, neighbour lists", lists);
-    }
+    // the default neighbour lists rebuilt every step (no skin), and no lists (cells searched
+    // every step)
+    let rebuilt = Params {
+        neighbor_skin: 0.0,
+        ..Params::default()
+    };
+    assert_warm_steps_do_not_allocate("wcsph, lists rebuilt every step", rebuilt);
+    let cells = Params {
+        neighbor_lists: false,
+        ..Params::default()
+    };
+    assert_warm_steps_do_not_allocate("wcsph, no lists", cells);
 }

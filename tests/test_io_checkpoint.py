@@ -84,7 +84,8 @@ def _state(w):
     [
         {},
         {"precision": "f32"},
-        {"wall_model": "adami", "neighbor_lists": True},
+        # without neighbour lists: every step sorts the particles from their positions
+        {"wall_model": "adami", "neighbor_lists": False},
         # the solvers that carry state between steps: delta-SPH's densities, DFSPH's
         # warm-start stiffness
         {"solver": "delta_sph", "dt": 2.5e-4},
@@ -103,6 +104,28 @@ def test_resumed_run_is_bitwise_identical(tmp_path, kw):
     for x, y in zip(_state(a), _state(c), strict=True):
         np.testing.assert_array_equal(x, y)
     assert c.parameters() == a.parameters()
+
+
+def test_neighbour_state_is_where_the_lists_were_built():
+    # the default dam break at the seed's sound speed: the lists of step 1 are still in use at
+    # step 150 (particles move less than half the skin), so the checkpoint's build positions
+    # are not the current ones, and only they let the resumed run list the same pairs
+    a = _small()
+    assert a.neighbor_state() is None  # not built before the first step
+    a.step(150)
+    build = a.neighbor_state()
+    assert build.shape == (a.n_fluid, 2) and a.neighbor_builds >= 1
+    assert not np.array_equal(build, a.positions)
+    # rejected input names the argument and changes nothing
+    for bad in (np.zeros((3, 2)), np.full((a.n_fluid, 2), np.nan)):
+        with pytest.raises(ValueError, match="^state: "):
+            a.set_neighbor_state(bad)
+    np.testing.assert_array_equal(a.neighbor_state(), build)
+    cells = _small(neighbor_lists=False)
+    cells.step(5)
+    assert cells.neighbor_state() is None and cells.neighbor_builds == 0
+    with pytest.raises(ValueError, match="^state: .*neighbor_lists"):
+        cells.set_neighbor_state(cells.positions)
 
 
 @pytest.mark.parametrize(
@@ -125,6 +148,8 @@ def test_solver_state_is_one_value_that_round_trips(kw, fields):
         w = sloshy.SphWorld(**a.parameters())
         w.add_boundary(a.boundary_positions)
         w.add_fluid(a.positions, a.velocities)
+        # where a's neighbour lists were built: both rebuilt worlds list what a lists
+        w.set_neighbor_state(a.neighbor_state())
         if with_state:
             w.set_solver_state(state)
         w.set_clock(*a.clock)

@@ -422,8 +422,8 @@ def test_neighbour_lists_follow_the_cells(seed, nx, ny, precision):
     # above (the same kind of reordering)
     rng = np.random.default_rng(seed)
     fluid, vel, walls = _scene(rng, 2 * nx, 2 * ny, 0.3)
-    a = _run(fluid, vel, walls, steps=30, precision=precision)
-    b = _run(fluid, vel, walls, steps=30, precision=precision, neighbor_lists=True)
+    a = _run(fluid, vel, walls, steps=30, precision=precision, neighbor_lists=False)
+    b = _run(fluid, vel, walls, steps=30, precision=precision)
     assert b.neighbor_lists and not a.neighbor_lists
     assert a.neighbor_builds == 0 and 1 <= b.neighbor_builds <= 30
     tol = 1e-9 if precision == "f64" else 1e-3

@@ -36,13 +36,19 @@ _ARRAYS = ("positions", "velocities", "boundary_positions", "boundary_velocities
 # solver-state fields of checkpoints written before the core exposed solver_state()
 _OLD_SOLVER_KEYS = {"densities": "densities", "dfsph_stiffness": "stiffness"}
 _SOLVER_PREFIX = "solver."
+# where the neighbour lists were built (world.neighbor_state()), with neighbor_lists
+_NEIGHBORS = "neighbors.build"
 
 
 def state(world: SphWorld) -> dict[str, Any]:
-    """Everything needed to rebuild `world`: parameters, particles, clock and the state its
-    solver carries between steps (``world.solver_state()``, stored as ``solver.<field>``)."""
+    """Everything needed to rebuild `world`: parameters, particles, clock, the state its
+    solver carries between steps (``world.solver_state()``, stored as ``solver.<field>``) and,
+    with neighbour lists, where they were built (``world.neighbor_state()``)."""
     steps, time, carry = world.clock
     solver = {_SOLVER_PREFIX + k: v for k, v in world.solver_state().items()}
+    build = world.neighbor_state()
+    if build is not None:
+        solver[_NEIGHBORS] = build
     return solver | {
         "format": FORMAT,
         "version": __version__,
@@ -88,6 +94,8 @@ def from_state(s: dict[str, Any]) -> SphWorld:
     solver |= {new: s[old] for old, new in _OLD_SOLVER_KEYS.items() if old in s}
     if solver:
         world.set_solver_state({k: np.asarray(v, dtype=float) for k, v in solver.items()})
+    if _NEIGHBORS in s and world.neighbor_lists:
+        world.set_neighbor_state(np.asarray(s[_NEIGHBORS], dtype=float))
     # a clock past step 0 is a run in progress, which the core does not check again
     world.set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
     return world

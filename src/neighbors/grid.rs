@@ -448,7 +448,12 @@ impl<T: Real> CellGrid<T> {
         sort_by_cell(&mut self.order, &self.keys, by_position);
         let keys = &self.keys;
 
-        // 3. cell offsets from the sorted keys
+        // 3. cell offsets from the sorted keys (grown with a quarter spare, so that a box
+        // that widens by a few cells from build to build does not allocate each time)
+        if ncells + 1 > self.cell_start.capacity() {
+            let want = ncells + 1 + (ncells + 1) / 4;
+            self.cell_start.reserve_exact(want - self.cell_start.len());
+        }
         self.cell_start.resize(ncells + 1, 0);
         let mut c = 0;
         for (s, &o) in self.order.iter().enumerate() {

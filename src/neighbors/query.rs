@@ -47,7 +47,9 @@ pub fn for_each_neighbor_any<T: Real>(
 /// Calls `f(j, x_ij, r_ij^2)` for every point j of the upper half shell of point `i` of `grid`
 /// (positions `x`, the points the grid was built from, in grid order) within `radius_sq`, j != i
 /// and r_ij > 0: over all i, each pair of distinct points once (see
-/// [`CellGrid::for_each_upper_range`]). The periodic choice is made per call.
+/// [`CellGrid::for_each_upper_range`]). The periodic choice is made per call. Point i's cell is
+/// that of its position, so the grid must have been built from `x` itself (not from earlier
+/// positions, as with Verlet lists: read the lists then).
 #[inline]
 pub fn for_each_upper_neighbor<T: Real>(
     grid: &CellGrid<T>,

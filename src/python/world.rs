@@ -187,8 +187,9 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///   neighbor_lists: Verlet neighbour lists: each particle's neighbours within the support
 ///     radius plus a skin, built with the grid and read by every fluid pass until some particle
 ///     has moved half the skin (the grid is not rebuilt in between). About 1.5x faster per step
-///     at 1M particles (2 threads), about 60 bytes more per particle (h = dx); the same pairs, so
-///     results differ from the default's by round-off. Default False.
+///     at 1M particles (2 threads), about 60 bytes more per particle (h = dx). False: every
+///     step rebuilds the grid and searches its cells (the same pairs, so results differ by
+///     round-off). Default True.
 ///   neighbor_skin: the lists' skin in units of h, 0 to 2 (0: rebuilt every step). Default 0.25.
 ///
 /// Threads: a world takes one call at a time. step() and step_until() release the GIL while
@@ -298,7 +299,7 @@ impl SphWorld {
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=0.0005, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
-                             threads=None, neighbor_lists=False, neighbor_skin=0.25, \
+                             threads=None, neighbor_lists=True, neighbor_skin=0.25, \
                              periodic=(False, False), \
                              body_force=(0.0, 0.0), ramp_time=0.0, wall_model='summation', \
                              wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
@@ -584,10 +585,8 @@ impl SphWorld {
 
     /// The per-particle state the solver carries from step to step, as a dict from field name
     /// to a float64 array in insertion order: delta_sph {"densities"}, dfsph {"stiffness"}
-    /// (its warm start), wcsph {}; with neighbor_lists, also "neighbor_build_x" and
-    /// "neighbor_build_y", where the particles were when the lists were built (a resumed run
-    /// rebuilds the same lists from them). With set_solver_state, what a checkpoint needs
-    /// beyond the particles and the clock.
+    /// (its warm start), wcsph {}. With set_solver_state (and, with neighbor_lists,
+    /// neighbor_state), what a checkpoint needs beyond the particles and the clock.
     fn solver_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (name, values) in self.with_world(|world| with!(world, w => w.solver_state()))? {
@@ -617,6 +616,24 @@ impl SphWorld {
             .map(|(k, v)| (k.as_str(), std::mem::take(v)))
             .collect();
         self.run(py, |world| with!(world, w => w.set_solver_state(&fields)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Where the fluid particles were when the neighbour lists were last built, an (n, 2)
+    /// float64 array in insertion order (coordinates as the core stores them), or None
+    /// without neighbor_lists or before the first step. With set_neighbor_state, what lets a
+    /// checkpoint's run rebuild the lists the saved run had and continue bitwise identically.
+    fn neighbor_state<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        let build = self.with_world(|world| with!(world, w => w.neighbor_state()))?;
+        Ok(build.map(|rows| array2(py, rows)))
+    }
+
+    /// Restores neighbor_state() (an (n, 2) array, one finite point per fluid particle): the
+    /// next step builds the neighbour lists from these positions. Rejected input raises
+    /// ValueError and changes nothing.
+    fn set_neighbor_state(&self, py: Python<'_>, build: &Bound<'_, PyAny>) -> PyResult<()> {
+        let rows = points_arg(py, "state", build)?;
+        self.run(py, |world| with!(world, w => w.set_neighbor_state(&rows)))?
             .map_err(|e| to_py_err(py, e))
     }
 

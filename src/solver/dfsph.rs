@@ -63,7 +63,7 @@ use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{
     for_each_neighbor_any, for_each_strip_point, for_each_upper_neighbor, Add, CellGrid, Colour,
-    Sum,
+    NeighborLists, Sum,
 };
 use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
@@ -117,6 +117,7 @@ impl<T: Real, K: Kernel> Method<T, K> for Dfsph<T> {
             ph.kernel,
             ph.fluid,
             ph.grid,
+            ph.lists,
             ph.fluid_reach,
             ph.walls.view(),
             ph.gravity,
@@ -446,6 +447,7 @@ impl<T: Real> Pairs<T> {
         kernel: &SmoothingKernel<T, K>,
         fluid: &Fluid<T>,
         grid: &CellGrid<T>,
+        lists: Option<&NeighborLists>,
         fluid_reach: Option<Aabb<T>>,
         boundary: Option<WallView<'_, T>>,
         gravity: T::V,
@@ -453,15 +455,30 @@ impl<T: Real> Pairs<T> {
     ) {
         let x = &fluid.x[..];
         let r2max = kernel.support_sq();
+        // each particle's upper half shell, r > 0: from the Verlet lists (the grid may be
+        // older than the positions), else from the cells
+        let upper = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| match lists {
+            Some(l) => {
+                for &j in l.of(i) {
+                    let j = j as usize;
+                    let xij = grid.min_image_diff(x[i], x[j]);
+                    let r2 = xij.length_squared();
+                    if r2 < r2max && r2 > T::ZERO {
+                        f(j, xij, r2);
+                    }
+                }
+            }
+            None => for_each_upper_neighbor(grid, x, i, r2max, f),
+        };
         self.fluid.build(
             x.len(),
             |i| {
                 let mut c = 0;
-                for_each_upper_neighbor(grid, x, i, r2max, |_, _, _| c += 1);
+                upper(i, &mut |_, _, _| c += 1);
                 c
             },
             |i, emit| {
-                for_each_upper_neighbor(grid, x, i, r2max, |j, xij, r2| {
+                upper(i, &mut |j, xij, r2| {
                     emit(j as u32, kernel.grad(xij, r2.sqrt()))
                 })
             },

@@ -11,7 +11,7 @@ pub mod dfsph;
 pub mod method;
 pub mod wcsph;
 
-pub use method::{restore_field, Method, Phase, SolverStats, STABILITY};
+pub use method::{Method, Phase, SolverStats, STABILITY};
 
 use crate::kernel::Kernel;
 use crate::params::Solver;
