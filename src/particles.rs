@@ -3,7 +3,7 @@
 //! permutation: slot s holds the particle with insertion index `id[s]`.
 
 use crate::aabb::{unbounded_along, wrap, Aabb};
-use crate::neighbors::CellGrid;
+use crate::neighbors::{for_each_neighbor, CellGrid, NeighborLists};
 use crate::real::{Real, Vector};
 use std::ops::Range;
 
@@ -123,6 +123,10 @@ pub struct WallView<'a, T: Real> {
     /// The boundary's bounding box grown by the support radius: a fluid particle outside it
     /// has no boundary neighbour.
     pub reach: Aabb<T>,
+    /// Each fluid particle's wall neighbours within the support and a skin (by fluid slot),
+    /// built with the fluid's neighbour lists and valid until the walls are re-sorted (they
+    /// move): read instead of querying `grid` (None: query it).
+    pub lists: Option<&'a NeighborLists>,
 }
 
 /// The pressure a fluid particle moving at u towards a rigid wall meets there, beyond the
@@ -155,6 +159,51 @@ impl<T: Real> WallView<'_, T> {
     #[inline(always)]
     pub fn near(&self, xi: T::V) -> bool {
         self.reach.contains(xi) && self.grid.block_has_points(xi)
+    }
+
+    /// Calls `f(k, x_ik, r^2)` for every wall particle k within `radius_sq` (at most the
+    /// support's square) of fluid particle `i` at `xi`: from its wall list when the walls
+    /// hold one, else from a query of the walls' grid (none where it is not [`Self::near`]).
+    /// `PERIODIC` as in [`for_each_neighbor`]. Both visit the hits in wall-slot order along each
+    /// cell row, the same order without periodic axes.
+    #[inline(always)]
+    pub fn for_each_neighbor_of<const PERIODIC: bool>(
+        &self,
+        i: usize,
+        xi: T::V,
+        radius_sq: T,
+        mut f: impl FnMut(usize, T::V, T),
+    ) {
+        match self.lists {
+            Some(l) => {
+                for &k in l.of(i) {
+                    let k = k as usize;
+                    let xik = if PERIODIC {
+                        self.grid.min_image_diff(xi, self.x[k])
+                    } else {
+                        xi - self.x[k]
+                    };
+                    let r2 = xik.length_squared();
+                    if r2 < radius_sq {
+                        f(k, xik, r2);
+                    }
+                }
+            }
+            None if self.near(xi) => {
+                for_each_neighbor::<T, PERIODIC>(self.grid, self.x, xi, radius_sq, f)
+            }
+            None => {}
+        }
+    }
+
+    /// Whether fluid particle `i` at `xi` may have wall neighbours: a non-empty wall list, or
+    /// (without lists) [`Self::near`].
+    #[inline(always)]
+    pub fn near_particle(&self, i: usize, xi: T::V) -> bool {
+        match self.lists {
+            Some(l) => !l.of(i).is_empty(),
+            None => self.near(xi),
+        }
     }
 }
 
@@ -193,6 +242,10 @@ pub struct Walls<T: Real> {
     touched: Range<usize>,
     /// Slots updated by the last density or extrapolation pass.
     updated: Range<usize>,
+    /// Each fluid particle's wall neighbours (see [`WallView::lists`]), and whether they hold
+    /// for the current wall slots and fluid slots.
+    fluid_lists: NeighborLists,
+    fluid_lists_valid: bool,
 }
 
 impl<T: Real> Walls<T> {
@@ -231,6 +284,8 @@ impl<T: Real> Walls<T> {
             mirrored,
             touched: 0..0,
             updated: 0..0,
+            fluid_lists: NeighborLists::default(),
+            fluid_lists_valid: false,
         }
     }
 
@@ -276,6 +331,7 @@ impl<T: Real> Walls<T> {
     /// queries), sizes the static arrays and sets the reach box; the wall model fills
     /// `rho_static` and `pr_static` next, then [`Walls::reset_to_static`].
     pub fn sort(&mut self, support: T, n_fluid: usize) {
+        self.fluid_lists_valid = false;
         self.grid
             .set_dense_floor(Self::dense_floor(self.x.len(), n_fluid));
         self.grid.build(&self.x, &self.id);
@@ -381,7 +437,27 @@ impl<T: Real> Walls<T> {
             impedance: None,
             grid: &self.grid,
             reach: self.reach,
+            lists: self.fluid_lists_valid.then_some(&self.fluid_lists),
         })
+    }
+
+    /// Lists each fluid particle's wall neighbours closer than `radius` (at most the wall
+    /// grid's cell size) at the fluid positions `x` of grid `fluid` (built from them): valid
+    /// for these fluid slots until the walls are re-sorted, and while the fluid stays within
+    /// `radius - support` of `x` (the caller's skin).
+    pub fn build_fluid_lists(&mut self, fluid: &CellGrid<T>, x: &[T::V], radius: T) {
+        if self.x.is_empty() {
+            self.fluid_lists_valid = false;
+            return;
+        }
+        self.fluid_lists
+            .build_across(fluid, x, &self.grid, &self.x, radius);
+        self.fluid_lists_valid = true;
+    }
+
+    /// Forgets the fluid's wall lists (the fluid was re-sorted without them).
+    pub fn drop_fluid_lists(&mut self) {
+        self.fluid_lists_valid = false;
     }
 
     /// The span of slots to update for fluid within `fluid_reach`, merged with the slots updated

@@ -221,8 +221,10 @@ impl<T: Real, K: Kernel> World<T, K> {
                 grid.set_periodic(axis, *lo, *period);
             }
         }
+        // the walls' cells as wide as the lists' reach too (each fluid particle's wall
+        // neighbours are listed at a build)
         let walls = Walls::new(
-            support,
+            T::from_f64(list_radius(&params, support.to_f64())),
             periods,
             params.wall_slip == WallSlip::NoSlip,
             params.wall_model == WallModel::Adami,
@@ -649,6 +651,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.fresh = false;
         if !self.params.neighbor_lists {
             self.sort_fluid(false);
+            self.walls.drop_fluid_lists();
             return;
         }
         if self.verlet.restored {
@@ -687,12 +690,15 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.method.get::<K>().follow_sort(&self.grid, f);
     }
 
-    /// Lists the pairs within the support plus the skin at the build positions.
+    /// Lists the pairs within the support plus the skin at the build positions: fluid pairs,
+    /// and each fluid particle's wall neighbours (kept by the walls, valid until they move).
     fn build_lists(&mut self) {
         let radius = T::from_f64(list_radius(&self.params, self.kernel.support().to_f64()));
         self.verlet
             .lists
             .build(&self.grid, &self.verlet.x_build, radius);
+        self.walls
+            .build_fluid_lists(&self.grid, &self.verlet.x_build, radius);
         self.verlet.built = true;
         self.verlet.restored = false;
         self.verlet.builds += 1;
@@ -1468,6 +1474,60 @@ mod tests {
                 (2..200).contains(&last),
                 "{solver:?}: {last} builds in 200 steps"
             );
+        }
+    }
+
+    #[test]
+    fn listed_wall_neighbours_give_the_bits_of_the_walls_grid() {
+        // each fluid particle's wall list against a query of the walls' grid every step, the
+        // fluid's lists the same: bitwise equal, for every solver and wall model, in a box and
+        // in a channel periodic along x
+        let box_walls_ = box_walls([-1.0, -1.0], [17.0, 17.0], 0.5, 2).unwrap();
+        let channel: Vec<[f64; 2]> = (0..40)
+            .flat_map(|c| {
+                (0..3).flat_map(move |r| {
+                    let x = -2.0 + 0.5 * c as f64 + 0.25;
+                    [[x, -0.25 - 0.5 * r as f64], [x, 15.25 + 0.5 * r as f64]]
+                })
+            })
+            .collect();
+        let cases = [
+            (Solver::Wcsph, WallModel::Summation, false),
+            (Solver::Wcsph, WallModel::Adami, false),
+            (Solver::DeltaSph, WallModel::Adami, false),
+            (Solver::Dfsph, WallModel::Summation, false),
+            (Solver::Wcsph, WallModel::Adami, true),
+        ];
+        for (solver, wall_model, periodic) in cases {
+            let run = |query_walls: bool| {
+                let params = Params {
+                    gravity: [0.0, -9.8],
+                    solver,
+                    wall_model,
+                    periodic: [periodic, false],
+                    domain: periodic.then_some(([-2.0, -5.0], [18.0, 20.0])),
+                    ..no_gravity()
+                };
+                let mut w = blob::<f64>(params, 30, 4);
+                w.add_boundary(if periodic { &channel } else { &box_walls_ })
+                    .unwrap();
+                for _ in 0..60 {
+                    if query_walls {
+                        w.update_neighbors();
+                        w.walls.drop_fluid_lists();
+                        assert!(w.walls.view().unwrap().lists.is_none());
+                    }
+                    w.step().unwrap();
+                }
+                if !query_walls {
+                    // in use, and not empty: the fluid touches the walls
+                    let pairs = w.walls.view().unwrap().lists.map(|l| l.pairs());
+                    assert!(pairs.is_some_and(|p| p > 30), "{pairs:?} wall pairs");
+                }
+                (w.positions(), w.velocities(), w.densities())
+            };
+            let what = format!("{solver:?} {wall_model:?} periodic {periodic}");
+            assert!(run(true) == run(false), "{what}");
         }
     }
 

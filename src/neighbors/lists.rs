@@ -8,6 +8,7 @@
 //! their slots, and the passes test the current distance of each listed pair.
 
 use super::grid::{CellGrid, Strip};
+use super::query::for_each_neighbor_any;
 use super::strips::SERIAL_LEN;
 use crate::real::{Real, Vector};
 
@@ -64,11 +65,9 @@ impl NeighborLists {
     }
 
     fn build_impl<T: Real, const P: bool>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
-        let n = grid.len();
-        debug_assert_eq!(x.len(), n);
+        debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
-        // each point's neighbours, in cell-iteration order: `f(j)` for each
-        let row = |i: usize, cell: (usize, usize), f: &mut dyn FnMut(u32)| {
+        self.fill(grid, &|i, cell, f| {
             grid.for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
                 for (k, &xj) in x[s..e].iter().enumerate() {
                     if (image - xj).length_squared() < r2 {
@@ -76,7 +75,38 @@ impl NeighborLists {
                     }
                 }
             });
-        };
+        });
+    }
+
+    /// Builds, for each point of `grid` (positions `x`, the points it was built from), the
+    /// points of another set (`other_x` in the grid `other`, cells at least `radius` wide)
+    /// closer than `radius`, in the order a query of `other` visits them: a fluid particle's
+    /// wall neighbours. Buffers reused as in [`NeighborLists::build`].
+    pub fn build_across<T: Real>(
+        &mut self,
+        grid: &CellGrid<T>,
+        x: &[T::V],
+        other: &CellGrid<T>,
+        other_x: &[T::V],
+        radius: T,
+    ) {
+        debug_assert_eq!(x.len(), grid.len());
+        let r2 = radius * radius;
+        self.fill(grid, &|i, _, f| {
+            if other.block_has_points(x[i]) {
+                for_each_neighbor_any(other, other_x, x[i], r2, |k, _, _| f(k as u32));
+            }
+        });
+    }
+
+    /// Counts each point's row (`row(i, cell, emit)` emits its entries), then fills the rows,
+    /// strip by strip of `grid` in parallel.
+    fn fill<T: Real>(
+        &mut self,
+        grid: &CellGrid<T>,
+        row: &(impl Fn(usize, (usize, usize), &mut dyn FnMut(u32)) + Sync),
+    ) {
+        let n = grid.len();
         self.start.resize(n + 1, 0);
         self.start[0] = 0;
         let serial = n < SERIAL_LEN;

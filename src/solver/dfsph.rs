@@ -538,13 +538,18 @@ impl<T: Real> Pairs<T> {
                 })
             },
         );
+        // each fluid particle's wall neighbours, r > 0 (from its wall list when there is one)
+        let periodic = b.grid.is_periodic();
         let walls = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| {
-            if b.near(x[i]) {
-                for_each_neighbor_any(b.grid, b.x, x[i], r2max, |k, xik, r2| {
-                    if r2 > T::ZERO {
-                        f(k, xik, r2)
-                    }
-                });
+            let mut hit = |k: usize, xik: T::V, r2: T| {
+                if r2 > T::ZERO {
+                    f(k, xik, r2)
+                }
+            };
+            if periodic {
+                b.for_each_neighbor_of::<true>(i, x[i], r2max, &mut hit)
+            } else {
+                b.for_each_neighbor_of::<false>(i, x[i], r2max, &mut hit)
             }
         };
         self.walls.build(

@@ -1,9 +1,7 @@
 //! Density by summation (the seed's): rho_i = m0 sum_j W_ij over fluid and wall neighbours.
 
 use crate::kernel::{Kernel, SmoothingKernel};
-use crate::neighbors::{
-    for_each_neighbor, for_each_strip_point, CellGrid, Colour, NeighborLists, Sum, Window,
-};
+use crate::neighbors::{for_each_strip_point, CellGrid, Colour, NeighborLists, Sum, Window};
 use crate::particles::{WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -46,10 +44,8 @@ fn visit<T: Real, K: Kernel, const P: bool>(
     let r2max = kernel.support_sq();
     let xi = x[i];
     let mut sum = kernel.w(T::ZERO);
-    if let Some(b) = boundary.filter(|b| b.near(xi)) {
-        for_each_neighbor::<T, P>(b.grid, b.x, xi, r2max, |_, _, r2| {
-            sum += kernel.w(r2.sqrt())
-        });
+    if let Some(b) = boundary {
+        b.for_each_neighbor_of::<P>(i, xi, r2max, |_, _, r2| sum += kernel.w(r2.sqrt()));
     }
     match lists {
         // the listed half shell, in the order cell iteration visited it at the build

@@ -9,7 +9,7 @@
 
 use super::continuity::Diffusion;
 use crate::kernel::{Kernel, SmoothingKernel};
-use crate::neighbors::{for_each_neighbor, for_each_strip, Colour, NeighborLists, Sum, Window};
+use crate::neighbors::{for_each_strip, Colour, NeighborLists, Sum, Window};
 use crate::params::ViscosityForm;
 use crate::particles::{FluidView, WallImpedance, WallView};
 use crate::real::{Real, Vector};
@@ -145,12 +145,13 @@ struct Neighbor<T: Real> {
     v_real: T::V,
 }
 
-/// What [`forces`]' wall sum of one fluid particle reads: kernel, constants, walls, x_i and
-/// i's (p / rho^2, rho, v).
+/// What [`forces`]' wall sum of one fluid particle reads: kernel, constants, walls, i (its
+/// slot), x_i and i's (p / rho^2, rho, v).
 type WallArgs<'a, T, K> = (
     &'a SmoothingKernel<T, K>,
     &'a Constants<T>,
     &'a WallView<'a, T>,
+    usize,
     <T as Real>::V,
     (T, T, <T as Real>::V),
 );
@@ -287,7 +288,7 @@ fn forces_impl<
         const CONT: bool,
         const DIFFUSE: bool,
     >(
-        (kernel, c, b, xi, own): WallArgs<'_, T, K>,
+        (kernel, c, b, i, xi, own): WallArgs<'_, T, K>,
     ) -> (T::V, T) {
         let (mut a, mut d) = (T::V::ZERO, T::ZERO);
         // the wall's normal at i, into the wall: the direction of sum_b grad_i W_ib; none
@@ -295,7 +296,7 @@ fn forces_impl<
         // between two walls has no one wall to move into)
         let impedance = b.impedance.filter(|_| PRESSURE).and_then(|z| {
             let (mut g, mut size) = (T::V::ZERO, T::ZERO);
-            for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |_, xij, r2| {
+            b.for_each_neighbor_of::<P>(i, xi, c.r2max, |_, xij, r2| {
                 if r2 > T::ZERO {
                     let r = r2.sqrt();
                     let dw = kernel.dw_dr(r);
@@ -319,7 +320,7 @@ fn forces_impl<
         // the impedance chosen once per particle, each loop compiled for its case
         macro_rules! sweep {
             ($imp:literal, $z:expr) => {
-                for_each_neighbor::<T, P>(b.grid, b.x, xi, c.r2max, |k, xij, r2| {
+                b.for_each_neighbor_of::<P>(i, xi, c.r2max, |k, xij, r2| {
                     add(pair_terms::<
                         T,
                         K,
@@ -393,10 +394,10 @@ fn forces_impl<
                     }
                 }),
         }
-        if let Some(b) = boundary.filter(|b| b.near(xi)) {
+        if let Some(b) = boundary.filter(|b| b.near_particle(i, xi)) {
             // the walls' viscous term (no-slip walls only) and density diffusion (walls whose
             // density mirrors the fluid's) are chosen once per particle, not per pair
-            let args = (kernel, &c, &b, xi, own);
+            let args = (kernel, &c, &b, i, xi, own);
             let (wa, wd) = match (VISCOUS && b.viscous, CONT && b.mirrored) {
                 (true, true) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, true>(args),
                 (true, false) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, false>(args),
