@@ -172,23 +172,10 @@ impl<T: Real> WallView<'_, T> {
         i: usize,
         xi: T::V,
         radius_sq: T,
-        mut f: impl FnMut(usize, T::V, T),
+        f: impl FnMut(usize, T::V, T),
     ) {
         match self.lists {
-            Some(l) => {
-                for &k in l.of(i) {
-                    let k = k as usize;
-                    let xik = if PERIODIC {
-                        self.grid.min_image_diff(xi, self.x[k])
-                    } else {
-                        xi - self.x[k]
-                    };
-                    let r2 = xik.length_squared();
-                    if r2 < radius_sq {
-                        f(k, xik, r2);
-                    }
-                }
-            }
+            Some(l) => l.for_each_within::<T, PERIODIC>(i, xi, self.x, self.grid, radius_sq, f),
             None if self.near(xi) => {
                 for_each_neighbor::<T, PERIODIC>(self.grid, self.x, xi, radius_sq, f)
             }

@@ -31,6 +31,33 @@ impl NeighborLists {
         &self.slots[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
+    /// Calls `f(j, x_ij, r_ij^2)` for each listed neighbour j of slot i (at `xi`; positions
+    /// `x`, the minimum image across `grid`'s periodic axes with `PERIODIC`, formed as the
+    /// cell query forms it) now strictly within `radius_sq`, in list order.
+    #[inline(always)]
+    pub fn for_each_within<T: Real, const PERIODIC: bool>(
+        &self,
+        i: usize,
+        xi: T::V,
+        x: &[T::V],
+        grid: &CellGrid<T>,
+        radius_sq: T,
+        mut f: impl FnMut(usize, T::V, T),
+    ) {
+        for &j in self.of(i) {
+            let j = j as usize;
+            let xij = if PERIODIC {
+                grid.min_image_diff(xi, x[j])
+            } else {
+                xi - x[j]
+            };
+            let r2 = xij.length_squared();
+            if r2 < radius_sq {
+                f(j, xij, r2);
+            }
+        }
+    }
+
     /// Number of points the lists are for.
     pub fn len(&self) -> usize {
         self.start.len().saturating_sub(1)

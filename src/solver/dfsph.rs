@@ -458,16 +458,11 @@ impl<T: Real> Pairs<T> {
         // each particle's upper half shell, r > 0: from the Verlet lists (the grid may be
         // older than the positions), else from the cells
         let upper = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| match lists {
-            Some(l) => {
-                for &j in l.of(i) {
-                    let j = j as usize;
-                    let xij = grid.min_image_diff(x[i], x[j]);
-                    let r2 = xij.length_squared();
-                    if r2 < r2max && r2 > T::ZERO {
-                        f(j, xij, r2);
-                    }
+            Some(l) => l.for_each_within::<T, true>(i, x[i], x, grid, r2max, |j, xij, r2| {
+                if r2 > T::ZERO {
+                    f(j, xij, r2)
                 }
-            }
+            }),
             None => for_each_upper_neighbor(grid, x, i, r2max, f),
         };
         self.fluid.build(

@@ -49,21 +49,11 @@ fn visit<T: Real, K: Kernel, const P: bool>(
     }
     match lists {
         // the listed half shell, in the order cell iteration visited it at the build
-        Some(l) => {
-            for &j in l.of(i) {
-                let j = j as usize;
-                let r2 = if P {
-                    grid.min_image_diff(xi, x[j]).length_squared()
-                } else {
-                    (xi - x[j]).length_squared()
-                };
-                if r2 < r2max {
-                    let w = kernel.w(r2.sqrt());
-                    sum += w;
-                    *out.at(j) += w;
-                }
-            }
-        }
+        Some(l) => l.for_each_within::<T, P>(i, xi, x, grid, r2max, |j, _, r2| {
+            let w = kernel.w(r2.sqrt());
+            sum += w;
+            *out.at(j) += w;
+        }),
         None => grid.for_each_upper_range::<P>(xi, cell, i, |s, e, image| {
             for (j, &xj) in x[s..e].iter().enumerate() {
                 let r2 = (image - xj).length_squared();

@@ -369,18 +369,9 @@ fn forces_impl<
             // the listed half shell (within the support and a skin at the build), in the
             // order cell iteration visited it then
             Some(l) => {
-                for &j in l.of(i) {
-                    let j = j as usize;
-                    let xij = if P {
-                        fluid.grid.min_image_diff(xi, fluid.x[j])
-                    } else {
-                        xi - fluid.x[j]
-                    };
-                    let r2 = xij.length_squared();
-                    if r2 < c.r2max {
-                        add(j, xij, r2, w);
-                    }
-                }
+                l.for_each_within::<T, P>(i, xi, fluid.x, fluid.grid, c.r2max, |j, xij, r2| {
+                    add(j, xij, r2, w)
+                })
             }
             None => fluid
                 .grid
