@@ -313,7 +313,7 @@ pub struct Params {
     /// Verlet neighbour lists: each particle's neighbours within the support radius plus a
     /// skin of `neighbor_skin` h, built with the grid and read by the fluid passes of every
     /// step until some particle has moved half the skin (docs/performance.md measures the
-    /// trade: about 1.3x faster per step, about 60 bytes more per particle). Off: every step
+    /// trade: 1.5-1.8x faster per WCSPH step, about 60 bytes more per particle). Off: every step
     /// rebuilds the grid and the passes search its cells. Default on.
     pub neighbor_lists: bool,
     /// The neighbour lists' skin, in units of h (>= 0): a larger skin lists more pairs and

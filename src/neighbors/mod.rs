@@ -1,7 +1,8 @@
 //! How neighbours are found: the cell grid ([`CellGrid`]), the fixed-radius query over it
-//! ([`for_each_neighbor`]), Verlet neighbour lists with a skin, built with the grid and read by
-//! every fluid pass until the next build ([`NeighborLists`]), and the half-shell passes over strips of cell rows
-//! ([`for_each_strip`]). No other module knows how neighbours are found.
+//! ([`for_each_neighbor`]), Verlet neighbour lists with a skin, built with the grid and read
+//! by every fluid pass until the next build ([`NeighborLists`]), and the half-shell passes
+//! over strips of cell rows ([`for_each_strip`]). No other module knows how neighbours are
+//! found.
 
 mod grid;
 mod lists;

@@ -186,10 +186,10 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     every scene with a pressure kick). Default "lattice".
 ///   neighbor_lists: Verlet neighbour lists: each particle's neighbours within the support
 ///     radius plus a skin, built with the grid and read by every fluid pass until some particle
-///     has moved half the skin (the grid is not rebuilt in between). About 1.5x faster per step
-///     at 1M particles (2 threads), about 60 bytes more per particle (h = dx). False: every
-///     step rebuilds the grid and searches its cells (the same pairs, so results differ by
-///     round-off). Default True.
+///     has moved half the skin (the grid is not rebuilt in between). 1.5-1.8x faster per WCSPH
+///     step (2 threads, 10k to 1M particles), about 60 bytes more per particle (h = dx).
+///     False: every step rebuilds the grid and searches its cells (the same pairs, so results
+///     differ by round-off). Default True.
 ///   neighbor_skin: the lists' skin in units of h, 0 to 2 (0: rebuilt every step). Default 0.25.
 ///
 /// Threads: a world takes one call at a time. step() and step_until() release the GIL while
