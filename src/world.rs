@@ -215,7 +215,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         // with neighbour lists, cells as wide as the lists' reach (support + skin): the grid
         // then stays valid while the lists do
-        let mut grid = CellGrid::new(T::from_f64(list_radius(&params, support.to_f64())));
+        let mut grid = CellGrid::new(T::from_f64(list_reach(&params, support.to_f64()).0));
         for (axis, p) in periods.iter().enumerate() {
             if let Some((lo, period)) = p {
                 grid.set_periodic(axis, *lo, *period);
@@ -224,7 +224,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         // the walls' cells as wide as the lists' reach too (each fluid particle's wall
         // neighbours are listed at a build)
         let walls = Walls::new(
-            T::from_f64(list_radius(&params, support.to_f64())),
+            T::from_f64(list_reach(&params, support.to_f64()).0),
             periods,
             params.wall_slip == WallSlip::NoSlip,
             params.wall_model == WallModel::Adami,
@@ -693,7 +693,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Lists the pairs within the support plus the skin at the build positions: fluid pairs,
     /// and each fluid particle's wall neighbours (kept by the walls, valid until they move).
     fn build_lists(&mut self) {
-        let radius = T::from_f64(list_radius(&self.params, self.kernel.support().to_f64()));
+        let radius = T::from_f64(list_reach(&self.params, self.kernel.support().to_f64()).0);
         self.verlet
             .lists
             .build(&self.grid, &self.verlet.x_build, radius);
@@ -712,7 +712,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// No fluid particle has moved half the skin since the build (a particle wrapped across a
     /// periodic seam has moved a period: the grid's cells no longer hold it).
     fn within_skin(&self) -> bool {
-        let half = T::from_f64(0.499 * self.params.neighbor_skin * self.params.h);
+        let half = T::from_f64(list_reach(&self.params, self.kernel.support().to_f64()).1);
         let limit = half * half;
         let (x, x0) = (&self.fluid.x, &self.verlet.x_build);
         x.len() == x0.len()
@@ -882,6 +882,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.fresh = false;
         self.verlet.built = false;
         self.verlet.restored = false;
+        self.walls.drop_fluid_lists();
         self.due = Due::All;
     }
 
@@ -892,7 +893,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             // the grid's bounds are the build's: grown by the lists' reach, which covers the
             // support and the displacement since
             let (lo, hi) = self.grid.bounds();
-            let reach = list_radius(&self.params, self.kernel.support().to_f64());
+            let reach = list_reach(&self.params, self.kernel.support().to_f64()).0;
             unbounded_along(Aabb::new(lo, hi).grown(T::from_f64(reach)), &self.periods)
         })
     }
@@ -1028,7 +1029,9 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// [`World::set_neighbor_state`], what a checkpoint needs so that a resumed run rebuilds the
     /// grid and the lists the saved one had, and continues bitwise identically.
     pub fn neighbor_state(&self) -> Option<Vec<[f64; 2]>> {
-        (self.params.neighbor_lists && self.verlet.built).then(|| {
+        // built, or restored and not yet rebuilt (a loaded world saved again before it steps)
+        let held = self.verlet.built || self.verlet.restored;
+        (self.params.neighbor_lists && held).then(|| {
             let mut v = vec![[0.0; 2]; self.fluid.len()];
             for (s, &i) in self.fluid.id.iter().enumerate() {
                 v[i as usize] = vec_to::<T>(self.verlet.x_build[s]);
@@ -1306,17 +1309,29 @@ impl<T: Real, K: Kernel> World<T, K> {
     }
 }
 
-/// `p` in local coordinates (relative to `origin`), rounded to precision T once.
-/// How far the neighbour lists reach: the support radius plus the skin (just the support
-/// without lists). The fluid grid's cells are this wide.
-fn list_radius(params: &Params, support: f64) -> f64 {
-    if params.neighbor_lists {
-        support + params.neighbor_skin * params.h
-    } else {
-        support
+/// How far the neighbour lists reach, and how far a particle may move from its build position
+/// before they are rebuilt: the support radius plus the skin (and 1e-5 of the support, so that
+/// rounding in f32 never drops a pair at the support's edge), and half the skin. Along a
+/// periodic axis the period must hold three cells of that reach (else the minimum image is not
+/// unique), so a short one cuts the skin. Without lists: the support, and no skin.
+fn list_reach(params: &Params, support: f64) -> (f64, f64) {
+    if !params.neighbor_lists {
+        return (support, 0.0);
     }
+    let margin = 1e-5 * support;
+    let mut skin = params.neighbor_skin * params.h;
+    for (_, period) in params.periods().into_iter().flatten() {
+        // the grid's cells are the reach times (1 + 1e-6); three of them must fit
+        let most = period / (3.0 * (1.0 + 2e-6)) - support - margin;
+        if most < 0.0 {
+            return (support, 0.0);
+        }
+        skin = skin.min(most);
+    }
+    (support + margin + skin, 0.5 * skin)
 }
 
+/// `p` in local coordinates (relative to `origin`), rounded to precision T once.
 fn local<T: Real>(p: [f64; 2], origin: [f64; 2]) -> T::V {
     vec_from::<T>([p[0] - origin[0], p[1] - origin[1]])
 }
@@ -1529,6 +1544,47 @@ mod tests {
             let what = format!("{solver:?} {wall_model:?} periodic {periodic}");
             assert!(run(true) == run(false), "{what}");
         }
+    }
+
+    #[test]
+    fn a_short_period_cuts_the_skin_and_misses_no_pair() {
+        // x periodic with a period of 3.2 support radii, less than three cells of support +
+        // skin (3.375): the skin is cut to fit (three cells per period), and the lists' run
+        // follows the cells' run to round-off (with cells narrower than the reach, pairs
+        // across the middle column were measured through the seam and missed)
+        let (reach, half) = list_reach(
+            &Params {
+                domain: Some(([0.0, -2.0], [3.2, 6.0])),
+                periodic: [true, false],
+                ..Params::default()
+            },
+            1.0,
+        );
+        assert!(reach * 3.0 * (1.0 + 1e-6) <= 3.2 && reach > 1.0 && half > 0.0);
+        let run = |lists: bool| {
+            let mut w = World::<f64>::new(Params {
+                neighbor_lists: lists,
+                domain: Some(([0.0, -2.0], [3.2, 6.0])),
+                periodic: [true, false],
+                ..no_gravity()
+            })
+            .unwrap();
+            let mut s = 11u64;
+            let pts: Vec<[f64; 2]> = lattice([0.0, 0.0], [3.0, 3.0], 0.5)
+                .unwrap()
+                .into_iter()
+                .map(|p| [p[0] + uniform(&mut s, -0.1, 0.1), p[1]])
+                .collect();
+            let vel: Vec<[f64; 2]> = (0..pts.len())
+                .map(|_| [uniform(&mut s, -1.0, 1.0), uniform(&mut s, -0.2, 0.2)])
+                .collect();
+            w.add_fluid(&pts, Some(&vel)).unwrap();
+            w.step_n(100).unwrap();
+            (w.positions(), w.neighbor_builds())
+        };
+        let ((cells, _), (lists, builds)) = (run(false), run(true));
+        assert!(builds > 1, "{builds} builds");
+        assert!(largest_gap(&cells, &lists) < 1e-9);
     }
 
     #[test]

@@ -31,7 +31,10 @@
 //! those lists became the default (wcsph/cells keeps the cells, and its digests are the
 //! earlier default's), and again when the walls' grid took cells of the lists' reach too (the
 //! walls sorted into wider cells: their sums in another order; each fluid particle's listed
-//! wall neighbours give the bits the walls' grid gives, checked by running both). They are not a statement that the results are right (the
+//! wall neighbours give the bits the walls' grid gives, checked by running both), and 7 of them
+//! when the lists' reach gained 1e-5 of the support for rounding and a short periodic axis
+//! began to cut the skin (cells of a slightly different width sort some particles otherwise).
+//! They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
 //! in the same commit, and says so.
@@ -292,8 +295,8 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("wcsph/wendland_c2/summation", "f32", 0xfd375b5ff0337511),
     ("wcsph/wendland_c2/adami", "f64", 0x78a345101706b086),
     ("wcsph/wendland_c2/adami", "f32", 0x2220b3fc8d5d0425),
-    ("wcsph/quintic_spline/summation", "f64", 0xea7bbb5a931dea23),
-    ("wcsph/quintic_spline/summation", "f32", 0xd0c40fa9faef7b81),
+    ("wcsph/quintic_spline/summation", "f64", 0xd345a2ae363a4578),
+    ("wcsph/quintic_spline/summation", "f32", 0x7c1a1157e6a3e898),
     ("wcsph/quintic_spline/adami", "f64", 0x1a63f8b8873c2b40),
     ("wcsph/quintic_spline/adami", "f32", 0x870d649c680e01ff),
     (
@@ -331,19 +334,19 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/wendland_c2/summation", "f64", 0x8b5d1e206360689f),
     ("dfsph/wendland_c2/summation", "f32", 0x5040d1fc42625b9b),
     ("dfsph/wendland_c2/adami", "f64", 0x5a16ce8cf91d876e),
-    ("dfsph/wendland_c2/adami", "f32", 0xa817ba718383a71d),
+    ("dfsph/wendland_c2/adami", "f32", 0xc30fb13d42cf6854),
     ("dfsph/quintic_spline/summation", "f64", 0xf5417c985311865a),
     ("dfsph/quintic_spline/summation", "f32", 0x249c8078193283ec),
     ("dfsph/quintic_spline/adami", "f64", 0xa4b57555693a1bf2),
     ("dfsph/quintic_spline/adami", "f32", 0x7e71015e31e56c74),
-    ("wcsph/adaptive", "f64", 0x26bc15df878dc65a),
-    ("wcsph/adaptive", "f32", 0x0f9a432b9f95378f),
+    ("wcsph/adaptive", "f64", 0x40d5bdb33c65471d),
+    ("wcsph/adaptive", "f32", 0x7cb4aa8dbe11912a),
     ("delta_sph/adaptive", "f64", 0x0fc10e74880f37eb),
     ("delta_sph/adaptive", "f32", 0x0cc12e5090937e55),
     ("dfsph/adaptive", "f64", 0xa0e25180a6d25f75),
     ("dfsph/adaptive", "f32", 0xff5b380ea53db497),
-    ("wcsph/periodic-shifting", "f64", 0x87d10f490c0fd347),
-    ("wcsph/periodic-shifting", "f32", 0x424b743410ca363b),
+    ("wcsph/periodic-shifting", "f64", 0x4eaf62e676e8e9c3),
+    ("wcsph/periodic-shifting", "f32", 0xc5aed03641ef1623),
     ("delta_sph/periodic-shifting", "f64", 0x38b9eb8f382a57f8),
     ("delta_sph/periodic-shifting", "f32", 0x51539703796ec245),
     (

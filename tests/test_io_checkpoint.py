@@ -100,6 +100,8 @@ def test_resumed_run_is_bitwise_identical(tmp_path, kw):
     path = b.save(tmp_path / "ck.npz")
     c = sloshy.SphWorld.load(path)
     assert (c.steps, c.time) == (b.steps, b.time)
+    # saved again before it steps: what it was loaded with is what it saves
+    c = sloshy.SphWorld.load(c.save(tmp_path / "again.npz"))
     c.step(150)
     for x, y in zip(_state(a), _state(c), strict=True):
         np.testing.assert_array_equal(x, y)

@@ -18,8 +18,9 @@ use crate::real::{Real, Vector};
 /// passes visit it from, so a pass over the lists writes where a pass over cells would.
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
-    /// Row starts: slot i's neighbours are `slots[start[i]..start[i + 1]]` (n + 1 entries).
-    start: Vec<u32>,
+    /// Row starts: slot i's neighbours are `slots[start[i]..start[i + 1]]` (n + 1 entries;
+    /// `usize`, as a world's pairs may pass 2^32).
+    start: Vec<usize>,
     /// The neighbours, row after row.
     slots: Vec<u32>,
 }
@@ -28,7 +29,7 @@ impl NeighborLists {
     /// The listed neighbours of slot i.
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.slots[self.start[i] as usize..self.start[i + 1] as usize]
+        &self.slots[self.start[i]..self.start[i + 1]]
     }
 
     /// Calls `f(j, x_ij, r_ij^2)` for each listed neighbour j of slot i (at `xi`; positions
@@ -71,11 +72,6 @@ impl NeighborLists {
     /// Total listed pairs.
     pub fn pairs(&self) -> usize {
         self.slots.len()
-    }
-
-    /// Bytes held (capacity), for the memory accounting.
-    pub fn bytes(&self) -> usize {
-        4 * (self.start.capacity() + self.slots.capacity())
     }
 
     /// Builds the lists of the points `x` that `grid` was built from: for each slot, the slots
@@ -147,7 +143,7 @@ impl NeighborLists {
             &|strip, counts| {
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
-                        let mut c = 0u32;
+                        let mut c = 0usize;
                         row(i, (cx, cy), &mut |_| c += 1);
                         counts[i - strip.start] = c;
                     }
@@ -157,7 +153,7 @@ impl NeighborLists {
         for i in 0..n {
             self.start[i + 1] += self.start[i];
         }
-        let total = self.start[n] as usize;
+        let total = self.start[n];
         if total > self.slots.capacity() {
             self.slots
                 .reserve_exact(total + total / 8 - self.slots.len());
@@ -168,13 +164,13 @@ impl NeighborLists {
             grid.strips(),
             &mut self.slots[..],
             0,
-            &|slot| start[slot] as usize,
+            &|slot| start[slot],
             serial,
             &|strip, out| {
-                let base = start[strip.start] as usize;
+                let base = start[strip.start];
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
-                        let mut k = start[i] as usize - base;
+                        let mut k = start[i] - base;
                         row(i, (cx, cy), &mut |j| {
                             out[k] = j;
                             k += 1;
