@@ -34,6 +34,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from peers import pin  # the peers' pinning (this script's folder is on the path)
 
 A = 1.5  # column width and height (m)
 TANK = 4.0  # tank width and height (m)
@@ -54,16 +55,6 @@ def front_error(t: np.ndarray, z: np.ndarray) -> float:
     T, Z = t * math.sqrt(G / A), z / A
     inside = exp[:, 0] <= T[-1]
     return float(np.mean(np.abs(np.interp(exp[inside, 0], T, Z) - exp[inside, 1])))
-
-
-def pin(threads: int) -> None:
-    """The peers' pinning: thread variables and the first `threads` CPUs."""
-    for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
-        os.environ[k] = str(threads)
-    try:
-        os.sched_setaffinity(0, sorted(os.sched_getaffinity(0))[:threads])
-    except (AttributeError, OSError):
-        pass
 
 
 def run_sloshy(n_fluid: int, solver: str, wall_model: str, threads: int) -> dict:
