@@ -2,7 +2,9 @@
 //!
 //!     cargo run --release --example profile -- [N [f32|f64 [THREADS [STEPS [lists|cells]]]]]
 //!
-//! Prints the median time of each phase over STEPS steps, and of the whole step.
+//! Prints the median time of each phase over STEPS steps, and of the whole step. ADVANCE=K
+//! steps the world K times first (a later state of the collapse); FAR_WALLS=F adds F times its
+//! wall particles far from the fluid.
 
 #[path = "../benches/common/mod.rs"]
 mod common;

@@ -105,6 +105,9 @@ struct Verlet<T: Real> {
     restored: bool,
     /// Builds so far.
     builds: u64,
+    /// The lists' reach and the displacement past which they are rebuilt ([`list_reach`]).
+    reach: f64,
+    half_skin: f64,
 }
 
 /// Which pre-flight checks are due before the next step (ordered: a later one includes the
@@ -215,7 +218,8 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         // with neighbour lists, cells as wide as the lists' reach (support + skin): the grid
         // then stays valid while the lists do
-        let mut grid = CellGrid::new(T::from_f64(list_reach(&params, support.to_f64()).0));
+        let (reach, half_skin) = list_reach(&params, support.to_f64());
+        let mut grid = CellGrid::new(T::from_f64(reach));
         for (axis, p) in periods.iter().enumerate() {
             if let Some((lo, period)) = p {
                 grid.set_periodic(axis, *lo, *period);
@@ -224,7 +228,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         // the walls' cells as wide as the lists' reach too (each fluid particle's wall
         // neighbours are listed at a build)
         let walls = Walls::new(
-            T::from_f64(list_reach(&params, support.to_f64()).0),
+            T::from_f64(reach),
             periods,
             params.wall_slip == WallSlip::NoSlip,
             params.wall_model == WallModel::Adami,
@@ -252,7 +256,11 @@ impl<T: Real, K: Kernel> World<T, K> {
             next_x: Vec::new(),
             next_v: Vec::new(),
             shift: Vec::new(),
-            verlet: Verlet::default(),
+            verlet: Verlet {
+                reach,
+                half_skin,
+                ..Verlet::default()
+            },
             grid,
             walls,
             periods,
@@ -693,7 +701,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Lists the pairs within the support plus the skin at the build positions: fluid pairs,
     /// and each fluid particle's wall neighbours (kept by the walls, valid until they move).
     fn build_lists(&mut self) {
-        let radius = T::from_f64(list_reach(&self.params, self.kernel.support().to_f64()).0);
+        let radius = T::from_f64(self.verlet.reach);
         self.verlet
             .lists
             .build(&self.grid, &self.verlet.x_build, radius);
@@ -712,7 +720,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// No fluid particle has moved half the skin since the build (a particle wrapped across a
     /// periodic seam has moved a period: the grid's cells no longer hold it).
     fn within_skin(&self) -> bool {
-        let half = T::from_f64(list_reach(&self.params, self.kernel.support().to_f64()).1);
+        let half = T::from_f64(self.verlet.half_skin);
         let limit = half * half;
         let (x, x0) = (&self.fluid.x, &self.verlet.x_build);
         x.len() == x0.len()
@@ -893,8 +901,8 @@ impl<T: Real, K: Kernel> World<T, K> {
             // the grid's bounds are the build's: grown by the lists' reach, which covers the
             // support and the displacement since
             let (lo, hi) = self.grid.bounds();
-            let reach = list_reach(&self.params, self.kernel.support().to_f64()).0;
-            unbounded_along(Aabb::new(lo, hi).grown(T::from_f64(reach)), &self.periods)
+            let reach = T::from_f64(self.verlet.reach);
+            unbounded_along(Aabb::new(lo, hi).grown(reach), &self.periods)
         })
     }
 
@@ -1031,13 +1039,8 @@ impl<T: Real, K: Kernel> World<T, K> {
     pub fn neighbor_state(&self) -> Option<Vec<[f64; 2]>> {
         // built, or restored and not yet rebuilt (a loaded world saved again before it steps)
         let held = self.verlet.built || self.verlet.restored;
-        (self.params.neighbor_lists && held).then(|| {
-            let mut v = vec![[0.0; 2]; self.fluid.len()];
-            for (s, &i) in self.fluid.id.iter().enumerate() {
-                v[i as usize] = vec_to::<T>(self.verlet.x_build[s]);
-            }
-            v
-        })
+        (self.params.neighbor_lists && held)
+            .then(|| to_insertion_order(&self.fluid.id, &self.verlet.x_build, vec_to::<T>))
     }
 
     /// Restores [`World::solver_state`] (as when loading a checkpoint). On error nothing
