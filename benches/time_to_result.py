@@ -17,7 +17,9 @@ Each row: steps, stepping wall time (building the scene and sampling the front n
 and the front error, mean |Z - Z_exp| over the experiment's points up to the end time, Z the
 front's distance from the left wall over the column width a = 1.5 m, against T = t sqrt(g / a),
 without a time shift (the experiment's gate opening is in it for every code alike). Prints a
-markdown table, medians over the repeats.
+markdown table, medians over the repeats, and then the time to a result of a given accuracy: for
+each SPlisHSPlasH run the fastest sloshy run (any size, any setting) at least as close to the
+experiment.
 """
 
 from __future__ import annotations
@@ -165,7 +167,38 @@ def main() -> int:
             f"| {code} | {rs[0]['n_fluid']} | {rs[0]['steps']} | **{med:.2f}** ({walls}) "
             f"| {statistics.median(r['front_error'] for r in rs):.3f} |"
         )
+    print_equal_accuracy(runs)
     return 0
+
+
+def print_equal_accuracy(runs: dict) -> None:
+    """Time to a result of a given accuracy: for each SPlisHSPlasH run, the fastest sloshy run
+    (any size and setting, medians) whose front is at least as close to the experiment."""
+    med = {
+        key: (
+            rs[0]["n_fluid"],
+            statistics.median(r["wall_s"] for r in rs),
+            statistics.median(r["front_error"] for r in rs),
+        )
+        for key, rs in runs.items()
+    }
+    peers = [(k, v) for k, v in med.items() if k[0].startswith("SPlisHSPlasH")]
+    ours = [(k, v) for k, v in med.items() if k[0].startswith("sloshy")]
+    if not peers or not ours:
+        return
+    print("\nAt equal accuracy: the fastest sloshy run whose front error is at most each")
+    print("SPlisHSPlasH run's (medians):\n")
+    print("| SPlisHSPlasH run | error | wall (s) | fastest sloshy run as close | error | wall (s) "
+          "| SPlisHSPlasH / sloshy |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for (code, _), (n, wall, err) in peers:
+        fits = [(w, e, c, m) for (c, _), (m, w, e) in ours if e <= err]
+        if not fits:
+            print(f"| {code}, {n} | {err:.3f} | {wall:.2f} | none | - | - | - |")
+            continue
+        w, e, c, m = min(fits)
+        print(f"| {code}, {n} | {err:.3f} | {wall:.2f} | {c}, {m} | {e:.3f} | {w:.2f} "
+              f"| {wall / w:.1f}x |")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 
 use crate::kernel::Kernel;
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
-use crate::params::{Choice, Params, ParticleMass, SoundSpeedSource, TimeStep};
+use crate::params::{Choice, DtSource, Params, ParticleMass, SoundSpeedSource, TimeStep};
 use crate::particles::{Fluid, Walls};
 use crate::real::{vec_to, Real, Vector};
 use crate::solver::Method;
@@ -28,6 +28,8 @@ pub struct Report<'a, T: Real, K: Kernel> {
     pub mass: f64,
     /// Where the sound speed came from.
     pub sound_speed: SoundSpeedSource,
+    /// Where dt came from.
+    pub dt: DtSource,
 }
 
 /// The sound speed and where it came from.
@@ -175,10 +177,26 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     line(match p.time_step {
         TimeStep::Fixed => format!("time step: fixed, dt = {:e}", p.dt),
         TimeStep::Adaptive => format!(
-            "time step: adaptive, {} x the smallest recommended limit, at most {:e} (last \
+            "time step: adaptive, {} x the smallest recommended limit, at most {:e} ({}; last \
              step: {:e})",
             num(p.dt_safety),
             p.dt,
+            match r.dt {
+                DtSource::Given => "given".to_string(),
+                DtSource::Scene { speed: 0.0, .. } => {
+                    "the seed's: the scene has no speed to derive it from".to_string()
+                }
+                DtSource::Scene { speed, pending } => format!(
+                    "derived from the scene: 0.4 h / U, U = {} the scene's speed, max(free-fall \
+                     speed, fastest particle){}",
+                    num(speed),
+                    if pending {
+                        ", as for a fluid h high until fluid is added"
+                    } else {
+                        "; fixed from the first step"
+                    }
+                ),
+            },
             r.dt_now
         ),
     });
@@ -209,11 +227,16 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         }
     ));
     if rec.is_finite() {
+        // the step the next step takes: a fixed dt, or the adaptive one of this state
+        let next = match p.time_step {
+            TimeStep::Fixed => p.dt,
+            TimeStep::Adaptive => (p.dt_safety * rec).min(p.dt),
+        };
         line(format!(
-            "binding: {} (recommended dt {rec:.3e}); {}: dt / stability limit = {:.2}",
+            "binding: {} (recommended dt {rec:.3e}); {}: next dt / stability limit = {:.2}",
             rec_c.name(),
             stab_c.name(),
-            r.dt_now / stab
+            next / stab
         ));
     }
     out

@@ -35,8 +35,9 @@ mod testutil;
 pub use error::SphError;
 pub use kernel::{CubicSpline, Kernel, QuinticSpline, SmoothingKernel, WendlandC2};
 pub use params::{
-    scene_sound_speed, Choice, KernelKind, Params, ParticleMass, Precision, PreflightMode, Solver,
-    SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm, WallModel, WallSlip,
+    scene_dt, scene_sound_speed, scene_speed, Choice, DtSource, KernelKind, Params, ParticleMass,
+    Precision, PreflightMode, Solver, SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm,
+    WallModel, WallSlip,
 };
 pub use preflight::Finding;
 pub use probes::Field;

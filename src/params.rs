@@ -159,12 +159,42 @@ choice! {
     }
 }
 
-/// The sound speed [`SoundSpeedRule::Scene`] gives: 10 times the largest of the free-fall speed
-/// sqrt(2 |a| height) and `speed`.
-pub fn scene_sound_speed(acceleration: f64, height: f64, speed: f64) -> f64 {
-    10.0 * (2.0 * acceleration.abs() * height.max(0.0))
+/// The scene's speed U: the largest of the free-fall speed sqrt(2 |a| height) and `speed`
+/// (the fastest particle's).
+pub fn scene_speed(acceleration: f64, height: f64, speed: f64) -> f64 {
+    (2.0 * acceleration.abs() * height.max(0.0))
         .sqrt()
         .max(speed)
+}
+
+/// The sound speed [`SoundSpeedRule::Scene`] gives: 10 [`scene_speed`].
+pub fn scene_sound_speed(acceleration: f64, height: f64, speed: f64) -> f64 {
+    10.0 * scene_speed(acceleration, height, speed)
+}
+
+/// The cap of an adaptive step derived from the scene ([`Params::dt_from_scene`]): the
+/// recommended acoustic limit 0.4 h / U at the scene's speed U, the step an incompressible
+/// solver's first step takes (its signal speed is the flow's, at least the free-fall speed).
+/// A compressible solver's acoustic limit 0.4 h / (c0 + U) is below it (c0 = 10 U: by 11x),
+/// so it binds only an incompressible solver, once the flow is slower than the scene's start.
+/// None for U = 0 (no body acceleration and nothing moving).
+pub fn scene_dt(h: f64, scene_speed: f64) -> Option<f64> {
+    (scene_speed > 0.0).then(|| crate::timestep::RECOMMENDED[0] * h / scene_speed)
+}
+
+/// Where a world's dt (an adaptive step's cap) came from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DtSource {
+    /// Given as `dt` (or the seed's, for a fixed step or [`Params::dt_from_scene`] off).
+    Given,
+    /// Derived from the scene ([`scene_dt`]) at the scene's speed U; before any fluid was
+    /// added, as for a fluid one smoothing length high at rest. With U = 0, the seed's dt.
+    Scene {
+        /// The scene's speed U (length / time).
+        speed: f64,
+        /// Whether fluid had been added (else the fluid one smoothing length high).
+        pending: bool,
+    },
 }
 
 /// Where a world's sound speed came from.
@@ -300,8 +330,14 @@ pub struct Params {
     /// Allowed relative density variation eta, used only by the seed's c0 = |g| / eta. Seed:
     /// 0.01.
     pub eta: f64,
-    /// Time step dt (time). Seed: 5e-4.
+    /// Time step dt (time): the step of a fixed time step, the largest step of an adaptive
+    /// one. Seed: 5e-4.
     pub dt: f64,
+    /// With an adaptive time step, whether `dt` (its cap) is derived from the scene (as the
+    /// Python constructor does when dt is not given): 0.4 h / U, the acoustic limit at the
+    /// scene's speed U (see [`scene_speed`]), set when fluid or walls are added before the
+    /// first step and fixed from then on. Ignored by a fixed time step.
+    pub dt_from_scene: bool,
     /// Box that fluid particles must stay in: (lower corner, upper corner). None: unbounded.
     pub domain: Option<([f64; 2], [f64; 2])>,
     /// Clamp negative pressures to zero (no tension at free surfaces and walls). Default on:
@@ -379,6 +415,7 @@ impl Default for Params {
             sound_speed_rule: SoundSpeedRule::Scene,
             eta: 0.01,
             dt: 5e-4,
+            dt_from_scene: false,
             domain: None,
             clamp_pressure: true,
             viscosity_form: ViscosityForm::Symmetric,

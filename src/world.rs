@@ -11,8 +11,8 @@ use crate::error::SphError;
 use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::{
-    positive, scene_sound_speed, Choice, Params, ParticleMass, PreflightMode, SoundSpeedRule,
-    SoundSpeedSource, TimeStep, WallModel, WallSlip,
+    positive, scene_dt, scene_sound_speed, scene_speed, Choice, DtSource, Params, ParticleMass,
+    PreflightMode, SoundSpeedRule, SoundSpeedSource, TimeStep, WallModel, WallSlip,
 };
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES, MIN_LEN};
 use crate::preflight::{self, Checks, Finding};
@@ -50,6 +50,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     eos: Tait<T>,
     /// Where the sound speed in `params` came from.
     sound_speed_source: SoundSpeedSource,
+    /// Where dt in `params` came from.
+    dt_source: DtSource,
     nu: T,
     /// The time step of the next (adaptive: the last) step, in precision T and in f64.
     dt: T,
@@ -159,6 +161,18 @@ impl<T: Real, K: Kernel> World<T, K> {
             _ => params.resolved_sound_speed(),
         });
         let c0 = params.resolved_sound_speed();
+        let dt_source = if params.dt_from_scene && params.time_step == TimeStep::Adaptive {
+            let speed = scene_speed(norm(params.body_acceleration(f64::INFINITY)), params.h, 0.0);
+            if let Some(dt) = scene_dt(params.h, speed) {
+                params.dt = dt;
+            }
+            DtSource::Scene {
+                speed,
+                pending: true,
+            }
+        } else {
+            DtSource::Given
+        };
         let kernel = SmoothingKernel::<T, K>::new(params.h);
         // what a particle inside a full lattice at rest sums, sum_k W(|k| dx)
         let lattice_sum = SmoothingKernel::<f64, K>::new(params.h).lattice_sum(dx);
@@ -242,6 +256,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             lattice_sum,
             eos,
             sound_speed_source,
+            dt_source,
             nu: T::from_f64(params.viscosity),
             dt: T::from_f64(params.dt),
             dt_now: params.dt,
@@ -371,7 +386,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         f.pr.resize(n, T::ZERO);
         self.acc.resize(n, T::V::ZERO);
         self.changed();
-        self.derive_sound_speed();
+        self.derive_from_scene();
         Ok(n0..n)
     }
 
@@ -433,7 +448,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             self.walls.append(&pts, &vel, moving);
             self.rebuild_walls();
             self.changed();
-            self.derive_sound_speed();
+            self.derive_from_scene();
         }
         Ok(n0..self.n_boundary())
     }
@@ -489,26 +504,43 @@ impl<T: Real, K: Kernel> World<T, K> {
         }
         self.walls.set_velocity(ids, vec_from::<T>(velocity));
         self.fresh = false;
-        self.derive_sound_speed();
+        self.derive_from_scene();
         Ok(())
     }
 
-    /// Before the first step, a sound speed derived from the scene
-    /// ([`SoundSpeedRule::Scene`]) follows the particles present: called whenever fluid or
-    /// walls are added or a wall's velocity is set. From the first step on (and for a given or
-    /// the seed's c0) nothing changes.
-    fn derive_sound_speed(&mut self) {
-        let derived = matches!(
+    /// Before the first step, a sound speed ([`SoundSpeedRule::Scene`]) and an adaptive step's
+    /// cap ([`Params::dt_from_scene`]) derived from the scene follow the particles present:
+    /// called whenever fluid or walls are added or a wall's velocity is set. From the first
+    /// step on (and for a given or the seed's value) nothing changes.
+    fn derive_from_scene(&mut self) {
+        let c0_derived = matches!(
             self.sound_speed_source,
             SoundSpeedSource::Pending | SoundSpeedSource::Scene { .. }
         );
-        if !derived || self.steps > 0 || self.fluid.is_empty() {
+        let dt_derived = matches!(self.dt_source, DtSource::Scene { .. });
+        if !(c0_derived || dt_derived) || self.steps > 0 || self.fluid.is_empty() {
             return;
         }
         let a = self.params.body_acceleration(f64::INFINITY);
         let height = timestep::extent_along::<T>(a, &self.fluid.x) + self.params.resolved_spacing();
         let speed = timestep::max_norm::<T>(&self.fluid.v)
             .max(timestep::max_norm::<T>(&self.walls.velocity));
+        if dt_derived {
+            let u = scene_speed(norm(a), height, speed);
+            self.dt_source = DtSource::Scene {
+                speed: u,
+                pending: false,
+            };
+            // without a speed (no body acceleration, nothing moving) the seed's dt; a derived
+            // one is positive and finite, and one that T cannot hold keeps the last
+            let dt = scene_dt(self.params.h, u).unwrap_or(Params::default().dt);
+            if dt != self.params.dt {
+                let _ = self.set_dt_value(dt);
+            }
+        }
+        if !c0_derived {
+            return;
+        }
         let c0 = scene_sound_speed(norm(a), height, speed);
         self.sound_speed_source = SoundSpeedSource::Scene { height, speed };
         if self.params.sound_speed == Some(c0) {
@@ -524,6 +556,11 @@ impl<T: Real, K: Kernel> World<T, K> {
         );
         self.rebuild_walls();
         self.changed();
+    }
+
+    /// Where dt (an adaptive step's cap) came from.
+    pub fn dt_source(&self) -> DtSource {
+        self.dt_source
     }
 
     /// Where the sound speed came from.
@@ -1018,6 +1055,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             dt_now: self.dt_now,
             mass: self.mass.to_f64(),
             sound_speed: self.sound_speed_source,
+            dt: self.dt_source,
         })
     }
 
@@ -1153,6 +1191,13 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// the next step: all of them before the first step, the time-step checks only in a run
     /// in progress (the placement checks are for a scene's start).
     pub fn set_dt(&mut self, dt: f64) -> Result<(), SphError> {
+        self.set_dt_value(dt)?;
+        self.dt_source = DtSource::Given;
+        Ok(())
+    }
+
+    /// [`World::set_dt`] without recording dt as given.
+    fn set_dt_value(&mut self, dt: f64) -> Result<(), SphError> {
         positive("dt", dt)?;
         let t = T::from_f64(dt);
         if !(t.is_finite() && t > T::ZERO) {

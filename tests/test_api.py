@@ -100,6 +100,51 @@ def test_seed_defaults():
     assert (w.n_fluid, w.n_boundary, w.steps, w.time) == (0, 0, 0, 0.0)
 
 
+@pytest.mark.parametrize("solver", ["wcsph", "delta_sph", "dfsph"])
+def test_an_adaptive_steps_cap_is_derived_from_the_scene(solver):
+    """Without dt, an adaptive step's cap is 0.4 h / U, the recommended acoustic limit at the
+    scene's speed U = max(sqrt(2 |g| H), fastest particle), H the fluid's height plus dx (the
+    U whose 10 x is the derived sound speed); re-derived as fluid is added, fixed from the
+    first step; a given dt, a fixed step and set_dt keep theirs."""
+    dx = 0.05
+    w = sloshy.SphWorld(spacing=dx, solver=solver, time_step="adaptive")
+    h = w.h
+    assert (w.dt, w.dt_source) == (pytest.approx(0.4 * h / np.sqrt(2 * 9.8 * h)), "scene")
+    w.add_fluid(sloshy.sample_lattice((0, 0), (1.0, 1.0), dx))  # 20 x 20: H = 0.95 + dx
+    u = np.sqrt(2 * 9.8 * 1.0)
+    assert w.dt == pytest.approx(0.4 * h / u, rel=1e-12)
+    assert w.sound_speed == pytest.approx(10 * u, rel=1e-12)
+    assert "derived from the scene: 0.4 h / U" in w.describe()
+    # a faster particle than the free fall raises U
+    w.add_fluid([[2.0, 0.0]], velocities=[[0.0, 3 * u]])
+    assert w.dt == pytest.approx(0.4 * h / (3 * u), rel=1e-12)
+    w.step()
+    # the step took at most the cap; from the first step on it stays
+    assert w.last_dt <= w.dt * (1 + 1e-12)
+    cap = w.dt
+    w.add_fluid([[3.0, 0.0]], velocities=[[0.0, 10 * u]])
+    assert w.dt == cap and "fixed from the first step" in w.describe()
+    given = sloshy.SphWorld(spacing=dx, solver=solver, time_step="adaptive", dt=1e-3)
+    given.add_fluid(sloshy.sample_lattice((0, 0), (1.0, 1.0), dx))
+    assert (given.dt, given.dt_source) == (1e-3, "given")
+    fixed = sloshy.SphWorld(spacing=dx, solver=solver)
+    fixed.add_fluid(sloshy.sample_lattice((0, 0), (1.0, 1.0), dx))
+    assert (fixed.dt, fixed.dt_source) == (5e-4, "given")  # the seed's
+    derived = sloshy.SphWorld(spacing=dx, solver=solver, time_step="adaptive")
+    derived.dt = 2e-3
+    derived.add_fluid(sloshy.sample_lattice((0, 0), (1.0, 1.0), dx))
+    assert (derived.dt, derived.dt_source) == (2e-3, "given")
+    # no body acceleration and nothing moving: no speed to derive it from, the seed's dt
+    still = sloshy.SphWorld(spacing=dx, solver=solver, time_step="adaptive", gravity=(0, 0),
+                            sound_speed=10.0, preflight="off")  # fmt: skip
+    still.add_fluid(sloshy.sample_lattice((0, 0), (1.0, 1.0), dx))
+    assert (still.dt, still.dt_source) == (5e-4, "scene")
+    assert "the scene has no speed to derive it from" in still.describe()
+    # a world rebuilt from its parameters takes the same cap, as given
+    again = sloshy.SphWorld(**{k: v for k, v in w.parameters().items() if k != "threads"})
+    assert (again.dt, again.dt_source) == (cap, "given")
+
+
 @pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2", "quintic_spline"])
 @pytest.mark.parametrize("h_over_dx", [1.0, 1.3, 1.5])
 def test_a_lattice_at_rest_sums_to_rest_density(kernel, h_over_dx):

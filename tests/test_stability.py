@@ -343,8 +343,9 @@ def test_empty_world_steps(solver, time_step):
     assert w.kinetic_energy() == 0.0 and w.total_mass() == 0.0 and w.max_density_error() == 0.0
     assert w.positions.shape == (0, 2) and w.densities.shape == (0,)
     w.add_boundary(sloshy.sample_box_walls((0.0, 0.0), (4.0, 4.0), DX, LAYERS))
-    w.step_until(0.05)
-    assert w.time == pytest.approx(0.05) and w.kinetic_energy() == 0.0
+    t_end = w.time + 0.05  # (an adaptive cap derived from the scene: 10 steps may pass 0.05)
+    w.step_until(t_end)
+    assert w.time == pytest.approx(t_end) and w.kinetic_energy() == 0.0
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])

@@ -50,7 +50,7 @@ class SphWorld:
         viscosity: float = 0.08,
         gamma: float = 7.0,
         sound_speed: float | Literal["seed", "scene"] | None = None,
-        dt: float = 5e-4,
+        dt: float | None = None,
         precision: Literal["f64", "f32", "float64", "float32"] = "f64",
         domain: npt.ArrayLike | None = None,
         eta: float = 0.01,
@@ -190,6 +190,8 @@ class SphWorld:
     def sound_speed(self) -> float: ...
     @property
     def sound_speed_source(self) -> Literal["given", "seed", "scene"]: ...
+    @property
+    def dt_source(self) -> Literal["given", "scene"]: ...
     @property
     def stiffness(self) -> float: ...
     @property

@@ -10,7 +10,8 @@ use super::errors::{guarded, preflight_error, preflight_warnings, to_py_err};
 use crate::error::SphError;
 use crate::kernel::{self, for_each_kernel};
 use crate::params::{
-    Choice, KernelKind, Params, Precision, PreflightMode, SoundSpeedRule, SoundSpeedSource,
+    Choice, DtSource, KernelKind, Params, Precision, PreflightMode, SoundSpeedRule,
+    SoundSpeedSource,
 };
 use crate::probes::{parse_fields, Field};
 use crate::real::Real;
@@ -141,7 +142,11 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     at least the free-fall speed sqrt(2 |a| H) of the fluid's height H along the body
 ///     acceleration a (Mach 0.1: density variations near 1 %), re-derived as fluid and walls
 ///     are added and fixed from the first step; describe() says which.
-///   dt: time step (time). Default 5e-4.
+///   dt: time step (time): every step's with time_step="fixed", the largest with "adaptive".
+///     Default None: 5e-4 (the seed's) for a fixed step; for an adaptive one derived from the
+///     scene, 0.4 h / U with U the scene's speed (the free-fall speed sqrt(2 |a| H), at least
+///     the fastest particle's; the U whose 10 x is the derived sound speed), re-derived as
+///     fluid and walls are added and fixed from the first step (dt_source says which).
 ///   precision: "f64" or "f32", the float type of the whole solver. Default "f64".
 ///   domain: (xmin, ymin, xmax, ymax) box the fluid must stay in, or None. Default None.
 ///   eta: allowed relative density variation of the seed's sound speed |g| / eta. Default 0.01.
@@ -297,7 +302,7 @@ impl SphWorld {
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
                         max_iterations=None, preflight=None, particle_mass=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
-                             viscosity=0.08, gamma=7.0, sound_speed=None, dt=0.0005, precision='f64', \
+                             viscosity=0.08, gamma=7.0, sound_speed=None, dt=None, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
                              threads=None, neighbor_lists=True, neighbor_skin=0.25, \
                              periodic=(False, False), \
@@ -394,6 +399,7 @@ impl SphWorld {
             },
             eta: float_arg("eta", eta, d.eta)?,
             dt: float_arg("dt", dt, d.dt)?,
+            dt_from_scene: dt.is_none_or(|d| d.is_none()),
             domain,
             clamp_pressure: bool_arg("clamp_pressure", clamp_pressure, d.clamp_pressure)?,
             viscosity_form: choice_arg(viscosity_form)?,
@@ -973,6 +979,18 @@ impl SphWorld {
                 SoundSpeedSource::Given => "given",
                 SoundSpeedSource::Seed => "seed",
                 SoundSpeedSource::Pending | SoundSpeedSource::Scene { .. } => "scene",
+            })
+        })
+    }
+
+    /// Where dt came from: "given" (or the seed's 5e-4 for a fixed step) or "scene" (an
+    /// adaptive step's cap derived from the scene; see the constructor's dt and describe()).
+    #[getter]
+    fn dt_source(&self) -> PyResult<&'static str> {
+        self.with_world(|world| {
+            with!(world, w => match w.dt_source() {
+                DtSource::Given => "given",
+                DtSource::Scene { .. } => "scene",
             })
         })
     }
