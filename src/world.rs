@@ -163,9 +163,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         let c0 = params.resolved_sound_speed();
         let dt_source = if params.dt_from_scene && params.time_step == TimeStep::Adaptive {
             let speed = scene_speed(norm(params.body_acceleration(f64::INFINITY)), params.h, 0.0);
-            if let Some(dt) = scene_dt(params.h, speed) {
-                params.dt = dt;
-            }
+            params.dt = scene_dt(params.h, speed).unwrap_or(Params::default().dt);
             DtSource::Scene {
                 speed,
                 pending: true,
@@ -187,34 +185,15 @@ impl<T: Real, K: Kernel> World<T, K> {
             params.clamp_pressure,
             params.background_pressure,
         );
-        // every constant must be representable in T: finite, and non-zero unless it is zero
-        let representable = |x: f64| {
-            let t = T::from_f64(x);
-            t.is_finite() && (x == 0.0 || t != T::ZERO)
-        };
-        for (name, value) in [
+        representable::<T>(&[
             ("sound_speed", params.rest_density * c0 * c0 / params.gamma),
             ("spacing", mass),
             ("h", K::NORM_2D / (params.h * params.h * params.h)),
             ("dt", params.dt),
-            ("gravity", params.gravity[0]),
-            ("gravity", params.gravity[1]),
-            ("viscosity", params.viscosity),
-            ("body_force", params.body_force[0]),
-            ("body_force", params.body_force[1]),
             // rho^2 appears in the pressure force; leave room for 1000-fold compression
             ("rest_density", (1e3 * params.rest_density).powi(2)),
-        ] {
-            if !representable(value) {
-                return Err(SphError::invalid(
-                    name,
-                    format!(
-                        "gives a value ({value:e}) that precision {} cannot represent",
-                        T::NAME
-                    ),
-                ));
-            }
-        }
+        ])?;
+        representable::<T>(&live_constants(&params))?;
         let support = kernel.support();
         // f32 positions are stored relative to the domain's lower corner, so that precision
         // is spent on the scene and not on its offset (24 bits at 1e6 from 0 would resolve
@@ -518,19 +497,24 @@ impl<T: Real, K: Kernel> World<T, K> {
             SoundSpeedSource::Pending | SoundSpeedSource::Scene { .. }
         );
         let dt_derived = matches!(self.dt_source, DtSource::Scene { .. });
-        if !(c0_derived || dt_derived) || self.steps > 0 || self.fluid.is_empty() {
+        if !(c0_derived || dt_derived) || self.steps > 0 {
             return;
         }
         let a = self.params.body_acceleration(f64::INFINITY);
-        let height = timestep::extent_along::<T>(a, &self.fluid.x) + self.params.resolved_spacing();
-        let speed = timestep::max_norm::<T>(&self.fluid.v)
-            .max(timestep::max_norm::<T>(&self.walls.velocity));
+        // without fluid, as for a fluid one smoothing length high at rest
+        let pending = self.fluid.is_empty();
+        let (height, speed) = if pending {
+            (self.params.h, 0.0)
+        } else {
+            (
+                timestep::extent_along::<T>(a, &self.fluid.x) + self.params.resolved_spacing(),
+                timestep::max_norm::<T>(&self.fluid.v)
+                    .max(timestep::max_norm::<T>(&self.walls.velocity)),
+            )
+        };
         if dt_derived {
             let u = scene_speed(norm(a), height, speed);
-            self.dt_source = DtSource::Scene {
-                speed: u,
-                pending: false,
-            };
+            self.dt_source = DtSource::Scene { speed: u, pending };
             // without a speed (no body acceleration, nothing moving) the seed's dt; a derived
             // one is positive and finite, and one that T cannot hold keeps the last
             let dt = scene_dt(self.params.h, u).unwrap_or(Params::default().dt);
@@ -542,7 +526,11 @@ impl<T: Real, K: Kernel> World<T, K> {
             return;
         }
         let c0 = scene_sound_speed(norm(a), height, speed);
-        self.sound_speed_source = SoundSpeedSource::Scene { height, speed };
+        self.sound_speed_source = if pending {
+            SoundSpeedSource::Pending
+        } else {
+            SoundSpeedSource::Scene { height, speed }
+        };
         if self.params.sound_speed == Some(c0) {
             return;
         }
@@ -1218,6 +1206,67 @@ impl<T: Real, K: Kernel> World<T, K> {
         Ok(())
     }
 
+    /// Changes gravity on a live world (a tilting tank: one call per frame). Validated as the
+    /// constructor does; on an error nothing changes. Before the first step a sound speed or
+    /// dt derived from the scene follows; from the first step on they stay. The pre-flight
+    /// checks run again before the next step: all of them before the first step, the
+    /// time-step checks (the free-fall speed and the force limit move with it) after.
+    pub fn set_gravity(&mut self, gravity: [f64; 2]) -> Result<(), SphError> {
+        self.change_params("gravity", |p| p.gravity = gravity)
+    }
+
+    /// Changes the body force on a live world, as [`World::set_gravity`].
+    pub fn set_body_force(&mut self, body_force: [f64; 2]) -> Result<(), SphError> {
+        self.change_params("body_force", |p| p.body_force = body_force)
+    }
+
+    /// Changes the kinematic viscosity on a live world (0 turns the viscosity phase off), as
+    /// [`World::set_gravity`] (the viscous limit of the time step moves with it).
+    pub fn set_viscosity(&mut self, viscosity: f64) -> Result<(), SphError> {
+        self.change_params("viscosity", |p| p.viscosity = viscosity)
+    }
+
+    /// Applies `change` (of parameter `name`) to the parameters if they stay valid (the world
+    /// is untouched otherwise; the error names `name`), then re-derives what follows from the
+    /// scene before the first step and marks the pre-flight checks due.
+    fn change_params(
+        &mut self,
+        name: &'static str,
+        change: impl FnOnce(&mut Params),
+    ) -> Result<(), SphError> {
+        let mut p = self.params.clone();
+        change(&mut p);
+        // a sound speed still to be derived from the scene is checked as not given (it
+        // needs a body acceleration, or it would be 0)
+        let mut check = p.clone();
+        let derived_c0 = matches!(
+            self.sound_speed_source,
+            SoundSpeedSource::Pending | SoundSpeedSource::Scene { .. }
+        );
+        if derived_c0 && self.steps == 0 {
+            check.sound_speed = None;
+        }
+        check.validate().map_err(|e| match e {
+            SphError::InvalidArgument { name: n, message } if n != name => {
+                SphError::invalid(name, format!("cannot be set to this value: {n}: {message}"))
+            }
+            e => e,
+        })?;
+        representable::<T>(&live_constants(&p))?;
+        self.nu = T::from_f64(p.viscosity);
+        self.params = p;
+        // (Adami walls' extrapolated pressure reads gravity: nothing computed before stays)
+        self.fresh = false;
+        self.derive_from_scene();
+        let due = if self.steps > 0 {
+            Due::TimeStep
+        } else {
+            Due::All
+        };
+        self.due = self.due.max(due);
+        Ok(())
+    }
+
     /// Particle mass m0 (mass per unit depth): rho0 / sum_k W(|k| dx) by default, rho0 dx^2
     /// with `ParticleMass::Seed`.
     pub fn mass(&self) -> f64 {
@@ -1387,6 +1436,35 @@ fn local<T: Real>(p: [f64; 2], origin: [f64; 2]) -> T::V {
 /// |a|.
 fn norm(a: [f64; 2]) -> f64 {
     a[0].hypot(a[1])
+}
+
+/// Checks that every (name, value) is representable in T: finite, and non-zero unless it is
+/// zero; the error names the first that is not.
+fn representable<T: Real>(values: &[(&'static str, f64)]) -> Result<(), SphError> {
+    for &(name, value) in values {
+        let t = T::from_f64(value);
+        if !(t.is_finite() && (value == 0.0 || t != T::ZERO)) {
+            return Err(SphError::invalid(
+                name,
+                format!(
+                    "gives a value ({value:e}) that precision {} cannot represent",
+                    T::NAME
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The constants a live world's setters change ([`World::set_gravity`] and its siblings).
+fn live_constants(p: &Params) -> [(&'static str, f64); 5] {
+    [
+        ("gravity", p.gravity[0]),
+        ("gravity", p.gravity[1]),
+        ("viscosity", p.viscosity),
+        ("body_force", p.body_force[0]),
+        ("body_force", p.body_force[1]),
+    ]
 }
 
 #[cfg(test)]

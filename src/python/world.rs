@@ -945,17 +945,34 @@ impl SphWorld {
         self.with_world(|world| with!(world, w => w.params().rest_density))
     }
 
-    /// Body acceleration g as (gx, gy).
+    /// Body acceleration g as (gx, gy). Can be set on a live world (a tilting tank: one
+    /// assignment per frame), validated as by the constructor (nothing changes on an error);
+    /// before the first step a sound speed or dt derived from the scene follows, afterwards
+    /// they stay; the pre-flight checks that the change affects run again before the next step.
     #[getter]
     fn gravity(&self) -> PyResult<(f64, f64)> {
         let g = self.with_world(|world| with!(world, w => w.params().gravity))?;
         Ok((g[0], g[1]))
     }
 
-    /// Kinematic viscosity nu.
+    #[setter]
+    fn set_gravity(&self, py: Python<'_>, gravity: &Bound<'_, PyAny>) -> PyResult<()> {
+        let g = pair_arg(py, "gravity", Some(gravity), [0.0, 0.0])?;
+        self.with_world(|world| with!(world, w => w.set_gravity(g)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Kinematic viscosity nu. Can be set on a live world, as gravity.
     #[getter]
     fn viscosity(&self) -> PyResult<f64> {
         self.with_world(|world| with!(world, w => w.params().viscosity))
+    }
+
+    #[setter]
+    fn set_viscosity(&self, py: Python<'_>, viscosity: &Bound<'_, PyAny>) -> PyResult<()> {
+        let nu = float_arg("viscosity", Some(viscosity), f64::NAN)?;
+        self.with_world(|world| with!(world, w => w.set_viscosity(nu)))?
+            .map_err(|e| to_py_err(py, e))
     }
 
     /// Tait exponent gamma.
@@ -1126,11 +1143,18 @@ impl SphWorld {
         Ok((p[0], p[1]))
     }
 
-    /// The extra body acceleration (fx, fy).
+    /// The extra body acceleration (fx, fy). Can be set on a live world, as gravity.
     #[getter]
     fn body_force(&self) -> PyResult<(f64, f64)> {
         let b = self.with_world(|world| with!(world, w => w.params().body_force))?;
         Ok((b[0], b[1]))
+    }
+
+    #[setter]
+    fn set_body_force(&self, py: Python<'_>, body_force: &Bound<'_, PyAny>) -> PyResult<()> {
+        let f = pair_arg(py, "body_force", Some(body_force), [0.0, 0.0])?;
+        self.with_world(|world| with!(world, w => w.set_body_force(f)))?
+            .map_err(|e| to_py_err(py, e))
     }
 
     /// Time over which gravity and the body force ramp in (0: none).
