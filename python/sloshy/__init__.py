@@ -26,6 +26,8 @@ from ._core import (
     __version__,
     sample_box_walls,
     sample_lattice,
+    sample_polygon,
+    sample_polyline,
 )
 from .scenes import SceneError
 
@@ -44,6 +46,8 @@ __all__ = [
     "io",
     "sample_box_walls",
     "sample_lattice",
+    "sample_polygon",
+    "sample_polyline",
     "scenes",
 ]
 

@@ -99,6 +99,115 @@ def load_npz(path: str | Path, what: str) -> dict[str, np.ndarray]:
     raise damaged(path, what, f"{bad} fails its CRC check")
 
 
+#: The files :func:`read_particles` reads, by suffix.
+PARTICLE_FILES = (".csv", ".txt", ".npz", ".vtu")
+_CSV_NAMES = {"x": 0, "y": 1, "vx": 2, "u": 2, "vy": 3, "v": 3}
+
+
+def read_particles(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Particle positions (N, 2) and velocities ((N, 2), or None when the file has none) from
+    a file, for a world's ``add_fluid`` or a scene file's ``[[fluid]] file = ...``:
+
+    - ``.csv`` / ``.txt``: comma-separated rows ``x, y`` or ``x, y, vx, vy``, optionally under a
+      header line naming the columns (``x``, ``y``, and ``vx``, ``vy`` or ``u``, ``v``, in any
+      order; other columns are ignored); ``#`` starts a comment;
+    - ``.npz``: arrays ``positions`` and optionally ``velocities``; a sloshy frame (it has
+      ``kind``) gives its fluid rows, so a run can start from another run's frame;
+    - ``.vtu``: the points (x, y), and the point data ``velocity`` if present; a sloshy VTK
+      frame gives its fluid rows.
+
+    ValueError naming the file if it cannot be read as particles (no rows, a row of another
+    length, non-finite values, velocities of another count); FileNotFoundError if there is none.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix not in PARTICLE_FILES:
+        raise ValueError(
+            f"{path}: particle files are {', '.join(PARTICLE_FILES)}, got {suffix or 'no suffix'!r}"
+        )
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such particle file")
+    vel: np.ndarray | None
+    if suffix in (".csv", ".txt"):
+        x, vel = _read_particle_csv(path)
+    elif suffix == ".npz":
+        a = load_npz(path, "particle file")
+        if "positions" not in a:
+            raise ValueError(f"{path}: no array 'positions' (has {', '.join(sorted(a)) or 'none'})")
+        x, vel = np.asarray(a["positions"]), a.get("velocities")
+        if "kind" in a:
+            fluid = np.asarray(a["kind"]).ravel() == FLUID
+            x, vel = x[fluid], None if vel is None else np.asarray(vel)[fluid]
+    else:
+        m = _read_vtu(path)
+        x, vel = m.points[:, :2], m.point_data.get("velocity")
+        vel = None if vel is None else np.asarray(vel)[:, :2]
+        if "kind" in m.point_data:
+            fluid = np.asarray(m.point_data["kind"]).ravel() == FLUID
+            x, vel = x[fluid], None if vel is None else vel[fluid]
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != 2 or len(x) == 0:
+        raise ValueError(f"{path}: positions must be (N, 2) with N >= 1, got shape {x.shape}")
+    if vel is not None:
+        vel = np.asarray(vel, dtype=np.float64)
+        if vel.shape != x.shape:
+            raise ValueError(f"{path}: velocities have shape {vel.shape}, positions {x.shape}")
+    for name, a in (("positions", x), ("velocities", vel)):
+        if a is not None and not np.isfinite(a).all():
+            row = int(np.argwhere(~np.isfinite(a))[0][0])
+            raise ValueError(f"{path}: {name} are not all finite (row {row})")
+    return np.ascontiguousarray(x), None if vel is None else np.ascontiguousarray(vel)
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def _read_particle_csv(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Rows x, y[, vx, vy] of a CSV file, under an optional header naming the columns."""
+    rows: list[list[str]] = []
+    header: list[str] | None = None
+    for k, line in enumerate(path.read_text().splitlines(), 1):
+        cells = [c.strip() for c in line.split("#", 1)[0].split(",")]
+        if cells == [""]:
+            continue
+        if header is None and not rows and not all(map(_is_float, cells)):
+            header = [c.lower() for c in cells]
+            continue
+        rows.append(cells)
+        if len(cells) != len(rows[0]):
+            raise ValueError(f"{path}:{k}: {len(cells)} columns, the first row has {len(rows[0])}")
+    if header is None:
+        cols = {2: [0, 1], 4: [0, 1, 2, 3]}.get(len(rows[0]) if rows else 2)
+        if cols is None:
+            raise ValueError(
+                f"{path}: rows of x, y or x, y, vx, vy (or a header naming the columns), "
+                f"got {len(rows[0])} columns"
+            )
+    else:
+        named = {_CSV_NAMES[c]: i for i, c in enumerate(header) if c in _CSV_NAMES}
+        if 0 not in named or 1 not in named or (2 in named) != (3 in named):
+            raise ValueError(
+                f"{path}: the header must name x and y (and vx, vy or u, v together), "
+                f"got {', '.join(header)}"
+            )
+        cols = [named[c] for c in sorted(named)]
+        if rows and len(rows[0]) != len(header):
+            raise ValueError(
+                f"{path}: the header has {len(header)} columns, the rows {len(rows[0])}"
+            )
+    try:
+        a = np.array([[float(r[c]) for c in cols] for r in rows], dtype=np.float64)
+    except ValueError as e:
+        raise ValueError(f"{path}: not a number: {e}") from None
+    a = a.reshape(-1, len(cols))
+    return a[:, :2], (a[:, 2:4] if len(cols) == 4 else None)
+
+
 def _checked_frame(f: dict[str, Any], path: Path) -> dict[str, Any]:
     """Frame `f` read from `path`, with every field present and of consistent shape."""
     missing = [k for k in (*FIELDS, "time", "step") if k not in f]

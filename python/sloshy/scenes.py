@@ -295,7 +295,7 @@ class SceneError(ValueError):
 SECTIONS = {
     "world": "SphWorld keyword arguments",
     "run": "defaults of `sloshy run`: until or steps, every or frame_time, format",
-    "fluid": "blocks of fluid: lower, size, velocity",
+    "fluid": "fluid: a block (lower, size), a polygon (points) or a file (file); velocity",
     "box": "tank walls lining a box: lower, size, layers, velocity, moving",
     "wall": "walls along a polyline: points, layers, velocity, moving",
     "polygon": "solid obstacles: points, layers (omit to fill), velocity, moving",
@@ -303,7 +303,7 @@ SECTIONS = {
 }
 _KEYS = {
     "run": {"until", "steps", "every", "frame_time", "format"},
-    "fluid": {"lower", "size", "velocity"},
+    "fluid": {"lower", "size", "points", "file", "velocity"},
     "box": {"lower", "size", "layers", "velocity", "moving"},
     "wall": {"points", "layers", "velocity", "moving"},
     "polygon": {"points", "layers", "velocity", "moving"},
@@ -312,8 +312,10 @@ _KEYS = {
 _LINE_KEYS = {"start", "end", "n"}
 #: The fields a probe samples (SphWorld.sample's names), in the order of probes.csv's columns.
 PROBE_FIELDS = ("pressure", "velocity", "density")
+#: The forms of a [[fluid]] entry: the keys each needs.
+_FLUID_FORMS = {"block": {"lower", "size"}, "polygon": {"points"}, "file": {"file"}}
 _REQUIRED = {
-    "fluid": {"lower", "size"},
+    "fluid": set(),
     "box": {"lower", "size"},
     "wall": {"points"},
     "polygon": {"points"},
@@ -540,9 +542,16 @@ def _world_keys() -> set[str]:
     return set(SphWorld().parameters()) | {"threads"}
 
 
-def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"):
+def build(
+    spec: dict[str, Any],
+    source: str | None = None,
+    name: str = "<scene>",
+    base: str | Path | None = None,
+):
     """A world from a scene description (the same names as a scene file's sections), and the
-    run options of its [run] section. `source` (the TOML text) lets errors name lines. A scene
+    run options of its [run] section. `source` (the TOML text) lets errors name lines; a
+    ``[[fluid]] file`` is read relative to `base` (default: the folder of the file `name`,
+    if it is one, else the working directory). A scene
     with [[probe]] entries also returns them in the run options, as ``run["probes"]``: a list
     of {"name", "points" (a list of [x, y]), "fields"} that `sloshy run` samples every frame.
 
@@ -553,6 +562,9 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
         })
     """
     where = _Locator(source, name)
+    if base is None:
+        base = Path(name).parent if Path(name).is_file() else Path.cwd()
+    base = Path(base)
     if not isinstance(spec, dict):
         raise SceneError(f"{name}: a scene is a table of sections, got {type(spec).__name__}")
     for section in spec:
@@ -610,13 +622,25 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
                 key = "velocity"
                 velocity = _pair(entry.get("velocity", (0.0, 0.0)), key)
                 if section == "fluid":
-                    key = "lower"
-                    lower = _pair(entry["lower"], key)
-                    key = "size"
-                    size = _pair(entry["size"], key)
-                    pts = sample_lattice(lower, size, dx)
+                    form = _fluid_form(entry)
+                    if form == "file":
+                        key = "file"
+                        pts, vel = _fluid_file(entry, base, velocity)
+                    else:
+                        if form == "polygon":
+                            key = "points"
+                            poly = _points(entry["points"], 3)
+                            key = None  # the sampler's errors name their argument
+                            pts = sample_polygon(poly, dx)
+                        else:
+                            key = "lower"
+                            lower = _pair(entry["lower"], key)
+                            key = "size"
+                            size = _pair(entry["size"], key)
+                            pts = sample_lattice(lower, size, dx)
+                        vel = np.tile(velocity, (len(pts), 1))
                     key = None
-                    world.add_fluid(pts, np.tile(velocity, (len(pts), 1)))
+                    world.add_fluid(pts, vel)
                     continue
                 key = "moving"
                 moving = entry.get("moving", False)
@@ -643,7 +667,10 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
                 world.add_boundary(pts, velocity=velocity, moving=moving)
             except (TypeError, ValueError) as e:
                 msg = str(e)
-                if key is None:  # an error from the world: it names the argument itself
+                if isinstance(e, _KeyedError):
+                    key = e.key
+                    detail = f"{key}: {msg}"
+                elif key is None:  # an error from the world: it names the argument itself
                     key = msg.split(":")[0] if msg.split(":")[0] in entry else None
                     detail = msg
                 else:
@@ -653,6 +680,53 @@ def build(spec: dict[str, Any], source: str | None = None, name: str = "<scene>"
     if probes:
         run["probes"] = probes
     return world, run
+
+
+def _fluid_form(entry: dict[str, Any]) -> str:
+    """Which form a [[fluid]] entry takes ("block", "polygon" or "file"); the key to name and
+    a TypeError unless exactly one form's keys are given (the error's key is the first of the
+    surplus or missing ones)."""
+    given = [f for f, keys in _FLUID_FORMS.items() if keys & set(entry)]
+    if len(given) != 1:
+        raise _KeyedError(
+            sorted(set(entry) & {"lower", "size", "points", "file"}) or ["lower"],
+            "give one of lower and size (a block), points (a polygon) or file (particles), "
+            f"got {', '.join(sorted(set(entry) - {'velocity'})) or 'none'}",
+        )
+    missing = _FLUID_FORMS[given[0]] - set(entry)
+    if missing:
+        raise _KeyedError(sorted(missing), "missing (a block needs lower and size)")
+    return given[0]
+
+
+class _KeyedError(TypeError):
+    """A scene entry's error about the keys `keys` (the first is named)."""
+
+    def __init__(self, keys: list[str], message: str):
+        super().__init__(message)
+        self.key = keys[0]
+
+
+def _fluid_file(
+    entry: dict[str, Any], base: Path, velocity: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The particles of a [[fluid]] file (relative to `base`), with the file's velocities, or
+    else `velocity` for every particle."""
+    from .io import read_particles
+
+    f = entry["file"]
+    if not isinstance(f, str) or not f:
+        raise TypeError(f"must be a file name, got {f!r}")
+    path = Path(f) if Path(f).is_absolute() else base / f
+    try:
+        pts, vel = read_particles(path)
+    except FileNotFoundError as e:
+        raise ValueError(str(e)) from None
+    if vel is not None and "velocity" in entry:
+        raise _KeyedError(
+            ["velocity"], f"the file {path} has velocities of its own: give one or the other"
+        )
+    return pts, (np.tile(velocity, (len(pts), 1)) if vel is None else vel)
 
 
 def _line(value: Any) -> np.ndarray:
