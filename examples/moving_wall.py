@@ -1,10 +1,11 @@
 """Moving wall: a piston wave maker at one end of a 30 m flume.
 
-A vertical paddle of wall particles added with `moving=True` pushes water 4 m deep back and
-forth, x_p(t) = A (1 - cos(omega t)), stroke 2A = 0.2 m, period 2 s: its velocity is set
-between steps with `SphWorld.set_boundary_velocity`, which moving walls follow (a path of any
-shape is followed piecewise this way). Waves of this period are about 6 m long, and their
-energy travels at about 1.6 m/s; three wave gauges (the water level from the highest fluid
+A vertical paddle of wall particles added with a sine motion law pushes water 4 m deep back
+and forth, x_p(t) = A (1 - cos(omega t)) (the law's A (sin(omega t + phase) - sin(phase)) with
+phase = -pi/2), stroke 2A = 0.2 m, period 2 s: the core moves it every step, to round-off on
+the law (a path of any other shape is a table of velocities, `motion={"table": [[t, vx, vy],
+...]}`, or `set_boundary_velocity` between steps). Waves of this period are about 6 m long, and
+their energy travels at about 1.6 m/s; three wave gauges (the water level from the highest fluid
 particle there) record them as they arrive, and the largest crest-to-trough height at the
 first gauge is compared with the linear theory of a piston wave maker.
 
@@ -58,7 +59,7 @@ def flume() -> tuple[sloshy.SphWorld, np.ndarray, float]:
     face = floor + 1.0  # the paddle's face, 1 m from the back wall
     paddle = w.add_boundary(
         sloshy.sample_lattice((face - layers * DX, floor), (layers * DX, 2 * DEPTH), DX),
-        moving=True,
+        motion={"sine": {"amplitude": (STROKE / 2, 0.0), "period": PERIOD, "phase": -math.pi / 2}},
     )
     w.add_fluid(sloshy.sample_lattice((face, floor), (LENGTH - floor - face, DEPTH), DX))
     return w, paddle, floor
@@ -76,10 +77,7 @@ def main(argv: list[str] | None = None) -> dict[str, float | str]:
     x0 = w.boundary_positions[paddle, 0].copy()
     times, levels, strokes = [], [], []
     while w.time < t_end - 1e-9:
-        # the paddle's velocity at the middle of the next 0.02 s, held for its 10 steps
-        t_mid = w.time + 0.01
-        w.set_boundary_velocity((0.5 * STROKE * omega * math.sin(omega * t_mid), 0.0), paddle)
-        w.step(10)
+        w.step(10)  # a gauge reading every 0.02 s
         x = w.positions
         row = []
         for g in GAUGES:

@@ -14,6 +14,7 @@ pub mod diagnostics;
 pub mod eos;
 pub mod error;
 pub mod kernel;
+pub mod motion;
 pub mod neighbors;
 pub mod params;
 pub mod particles;
@@ -35,13 +36,13 @@ mod testutil;
 pub use error::SphError;
 pub use kernel::{CubicSpline, Kernel, QuinticSpline, SmoothingKernel, WendlandC2};
 pub use params::{
-    scene_dt, scene_sound_speed, scene_speed, Choice, DtSource, KernelKind, Params, ParticleMass,
-    Precision, PreflightMode, Solver, SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm,
-    WallModel, WallSlip,
+    scene_sound_speed, scene_speed, Choice, DtSource, KernelKind, Params, ParticleMass, Precision,
+    PreflightMode, Solver, SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm, WallModel,
+    WallSlip,
 };
 pub use preflight::Finding;
 pub use probes::Field;
 pub use real::Real;
 pub use solver::SolverStats;
-pub use timestep::{Condition, StepLimits};
+pub use timestep::{scene_dt, Condition, StepLimits};
 pub use world::{Progress, World};

@@ -172,22 +172,12 @@ pub fn scene_sound_speed(acceleration: f64, height: f64, speed: f64) -> f64 {
     10.0 * scene_speed(acceleration, height, speed)
 }
 
-/// The cap of an adaptive step derived from the scene ([`Params::dt_from_scene`]): the
-/// recommended acoustic limit 0.4 h / U at the scene's speed U, the step an incompressible
-/// solver's first step takes (its signal speed is the flow's, at least the free-fall speed).
-/// A compressible solver's acoustic limit 0.4 h / (c0 + U) is below it (c0 = 10 U: by 11x),
-/// so it binds only an incompressible solver, once the flow is slower than the scene's start.
-/// None for U = 0 (no body acceleration and nothing moving).
-pub fn scene_dt(h: f64, scene_speed: f64) -> Option<f64> {
-    (scene_speed > 0.0).then(|| crate::timestep::RECOMMENDED[0] * h / scene_speed)
-}
-
 /// Where a world's dt (an adaptive step's cap) came from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DtSource {
     /// Given as `dt` (or the seed's, for a fixed step or [`Params::dt_from_scene`] off).
     Given,
-    /// Derived from the scene ([`scene_dt`]) at the scene's speed U; before any fluid was
+    /// Derived from the scene ([`crate::timestep::scene_dt`]) at the scene's speed U; before any fluid was
     /// added, as for a fluid one smoothing length high at rest. With U = 0, the seed's dt.
     Scene {
         /// The scene's speed U (length / time).

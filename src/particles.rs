@@ -3,6 +3,7 @@
 //! permutation: slot s holds the particle with insertion index `id[s]`.
 
 use crate::aabb::{unbounded_along, wrap, Aabb};
+use crate::motion::Motion;
 use crate::neighbors::{for_each_neighbor, CellGrid, NeighborLists};
 use crate::real::{Real, Vector};
 use std::ops::Range;
@@ -194,6 +195,9 @@ impl<T: Real> WallView<'_, T> {
     }
 }
 
+/// A wall particle without a motion law.
+const NO_LAW: u32 = u32::MAX;
+
 /// Wall particles of a world, stored in the order of their grid.
 #[derive(Clone, Debug)]
 pub struct Walls<T: Real> {
@@ -205,6 +209,12 @@ pub struct Walls<T: Real> {
     /// Whether the particle moves with its velocity (else it stays in place).
     moving: Vec<bool>,
     n_moving: usize,
+    /// The motion laws (in local coordinates), indexed by `law`.
+    laws: Vec<Motion>,
+    /// Each particle's law (`NO_LAW`: none).
+    law: Vec<u32>,
+    /// Each particle's position at its law's time 0 (for particles with a law).
+    anchor: Vec<T::V>,
     /// The velocity the viscous term sees (the prescribed one, or the Adami no-slip one).
     pub v_visc: Vec<T::V>,
     /// The velocity the particle moves with: the prescribed one if it moves, else zero (a lid
@@ -258,6 +268,9 @@ impl<T: Real> Walls<T> {
             velocity: Vec::new(),
             moving: Vec::new(),
             n_moving: 0,
+            laws: Vec::new(),
+            law: Vec::new(),
+            anchor: Vec::new(),
             v_visc: Vec::new(),
             v_motion: Vec::new(),
             grid,
@@ -307,6 +320,102 @@ impl<T: Real> Walls<T> {
         self.velocity.extend_from_slice(velocity);
         self.moving.extend_from_slice(moving);
         self.n_moving += moving.iter().filter(|&&m| m).count();
+        self.law.resize(self.x.len(), NO_LAW);
+        self.anchor.resize(self.x.len(), T::V::ZERO);
+    }
+
+    /// Appends particles at `points` that follow `law` (in local coordinates), with
+    /// `anchors` their positions at the law's time 0 (for particles in place, their
+    /// positions); with `moving` false they stay where they are and take only the law's
+    /// velocity there. Velocities are the law's at time `t`. The caller re-sorts.
+    pub fn append_with_law(
+        &mut self,
+        points: &[T::V],
+        anchors: &[T::V],
+        law: Motion,
+        moving: bool,
+        t: f64,
+    ) {
+        let k = self.laws.len() as u32;
+        self.laws.push(law);
+        let n0 = self.x.len();
+        let zero = vec![T::V::ZERO; points.len()];
+        self.append(points, &zero, &vec![moving; points.len()]);
+        self.law[n0..].fill(k);
+        self.anchor[n0..].copy_from_slice(anchors);
+        self.apply_laws(t, false);
+    }
+
+    /// Whether any particle follows a motion law.
+    pub fn has_laws(&self) -> bool {
+        !self.laws.is_empty()
+    }
+
+    /// The laws (local coordinates), each particle's law (None: none) and anchor, in
+    /// insertion order.
+    pub fn laws(&self) -> (&[Motion], Vec<Option<u32>>, Vec<T::V>) {
+        let law = to_insertion_order(&self.id, &self.law, |k| (k != NO_LAW).then_some(k));
+        (
+            &self.laws,
+            law,
+            to_insertion_order(&self.id, &self.anchor, |a| a),
+        )
+    }
+
+    /// Whether the particle with insertion index `id` follows a law.
+    pub fn follows_law(&self, ids: &[usize]) -> Option<usize> {
+        if self.laws.is_empty() {
+            return None;
+        }
+        let law = to_insertion_order(&self.id, &self.law, |k| k);
+        ids.iter().copied().find(|&i| law[i] != NO_LAW)
+    }
+
+    /// The largest speed any law gives its particles.
+    pub fn peak_law_speed(&self) -> f64 {
+        let mut radius = vec![0.0f64; self.laws.len()];
+        for (&k, a) in self.law.iter().zip(&self.anchor) {
+            if k != NO_LAW {
+                if let Motion::Rotate { centre, .. } = self.laws[k as usize] {
+                    let a = crate::real::vec_to::<T>(*a);
+                    let r = (a[0] - centre[0]).hypot(a[1] - centre[1]);
+                    radius[k as usize] = radius[k as usize].max(r);
+                }
+            }
+        }
+        self.laws
+            .iter()
+            .zip(radius)
+            .fold(0.0, |m, (law, r)| m.max(law.peak_speed(r)))
+    }
+
+    /// Puts the particles that follow a law at its state at time `t`: their velocity, and
+    /// with `move_them` the moving ones' positions. The caller re-sorts.
+    pub fn apply_laws(&mut self, t: f64, move_them: bool) {
+        if self.laws.is_empty() {
+            return;
+        }
+        let frames: Vec<_> = self.laws.iter().map(|l| l.frame(t)).collect();
+        let periods = self.periods;
+        for slot in 0..self.x.len() {
+            let k = self.law[slot];
+            if k == NO_LAW {
+                continue;
+            }
+            let (law, frame) = (&self.laws[k as usize], &frames[k as usize]);
+            let v = if self.moving[slot] {
+                let a = crate::real::vec_to::<T>(self.anchor[slot]);
+                let (x, v) = law.apply(frame, a);
+                if move_them {
+                    self.x[slot] = wrap::<T>(crate::real::vec_from::<T>(x), &periods);
+                }
+                v
+            } else {
+                // in place: the law's velocity where the particle is
+                law.velocity_at(frame, crate::real::vec_to::<T>(self.x[slot]))
+            };
+            self.velocity[slot] = crate::real::vec_from::<T>(v);
+        }
     }
 
     /// Whether each particle moves, in insertion order.
@@ -332,6 +441,14 @@ impl<T: Real> Walls<T> {
         let mut tmp = Vec::with_capacity(self.x.len());
         self.grid.permute(&self.moving, &mut tmp);
         std::mem::swap(&mut self.moving, &mut tmp);
+        if !self.laws.is_empty() {
+            let mut tmp = Vec::with_capacity(self.x.len());
+            self.grid.permute(&self.law, &mut tmp);
+            std::mem::swap(&mut self.law, &mut tmp);
+            let mut tmp = Vec::with_capacity(self.x.len());
+            self.grid.permute(&self.anchor, &mut tmp);
+            std::mem::swap(&mut self.anchor, &mut tmp);
+        }
         self.grid.permute_ids(&mut self.id);
         let n = self.x.len();
         self.rho_static.resize(n, T::ZERO);
@@ -396,18 +513,26 @@ impl<T: Real> Walls<T> {
             );
     }
 
-    /// Moves the moving particles by dt times their velocity (wrapped along periodic axes);
-    /// false (and nothing done) without moving particles. The caller re-sorts after a move.
-    pub fn advance(&mut self, dt: T) -> bool {
-        if self.n_moving == 0 {
+    /// Moves the moving particles by dt times their velocity (wrapped along periodic axes),
+    /// and those that follow a law to its state at `t` (the time after the step); false (and
+    /// nothing done) without moving particles or laws. The caller re-sorts after a move.
+    pub fn advance(&mut self, dt: T, t: f64) -> bool {
+        if self.n_moving == 0 && self.laws.is_empty() {
             return false;
         }
         let periods = self.periods;
-        for ((x, &v), &m) in self.x.iter_mut().zip(&self.velocity).zip(&self.moving) {
-            if m {
+        for (((x, &v), &m), &k) in self
+            .x
+            .iter_mut()
+            .zip(&self.velocity)
+            .zip(&self.moving)
+            .zip(&self.law)
+        {
+            if m && k == NO_LAW {
                 *x = wrap::<T>(*x + v * dt, &periods);
             }
         }
+        self.apply_laws(t, true);
         true
     }
 

@@ -9,9 +9,10 @@ use crate::diagnostics::{self, Report};
 use crate::eos::Tait;
 use crate::error::SphError;
 use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
+use crate::motion::Motion;
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::{
-    positive, scene_dt, scene_sound_speed, scene_speed, Choice, DtSource, Params, ParticleMass,
+    positive, scene_sound_speed, scene_speed, Choice, DtSource, Params, ParticleMass,
     PreflightMode, SoundSpeedRule, SoundSpeedSource, TimeStep, WallModel, WallSlip,
 };
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES, MIN_LEN};
@@ -20,7 +21,7 @@ use crate::probes::{self, Field, Probe};
 use crate::real::{vec_from, vec_to, Real, Vector};
 use crate::solver::{Methods, Phase, SolverStats};
 use crate::sph::{self, Fault, Shifting};
-use crate::timestep::{self, StepLimits};
+use crate::timestep::{self, scene_dt, StepLimits};
 use rayon::prelude::*;
 use std::ops::Range;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -52,6 +53,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     sound_speed_source: SoundSpeedSource,
     /// Where dt in `params` came from.
     dt_source: DtSource,
+    /// The walls' motion laws, as given (world coordinates).
+    motions: Vec<Motion>,
     nu: T,
     /// The time step of the next (adaptive: the last) step, in precision T and in f64.
     dt: T,
@@ -236,6 +239,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             eos,
             sound_speed_source,
             dt_source,
+            motions: Vec::new(),
             nu: T::from_f64(params.viscosity),
             dt: T::from_f64(params.dt),
             dt_now: params.dt,
@@ -432,6 +436,69 @@ impl<T: Real, K: Kernel> World<T, K> {
         Ok(n0..self.n_boundary())
     }
 
+    /// Adds wall particles at `positions` (now, at the world's time) that follow `motion`:
+    /// their velocity is the law's at every step and, with `moving`, so is their position
+    /// (else they stay where they are, a wall in place whose velocity the viscous term sees:
+    /// a lid with a varying speed, a cylinder spinning in place). Returns their insertion
+    /// indices; on error nothing is added.
+    pub fn add_walls_with_motion(
+        &mut self,
+        positions: &[[f64; 2]],
+        motion: Motion,
+        moving: bool,
+    ) -> Result<Range<usize>, SphError> {
+        motion.validate()?;
+        if self.n_boundary() + positions.len() > MAX_PARTICLES {
+            return Err(SphError::invalid(
+                "positions",
+                format!("a world holds at most {MAX_PARTICLES} boundary particles"),
+            ));
+        }
+        self.check_points("positions", positions, true, false)?;
+        let n0 = self.n_boundary();
+        if positions.is_empty() {
+            return Ok(n0..n0);
+        }
+        let (periods, origin) = (self.periods, self.origin);
+        // the law in the walls' local coordinates (f32 positions are relative to `origin`)
+        let local_law = match &motion {
+            Motion::Rotate { centre, turn } => Motion::Rotate {
+                centre: [centre[0] - origin[0], centre[1] - origin[1]],
+                turn: turn.clone(),
+            },
+            m => m.clone(),
+        };
+        let pts: Vec<T::V> = positions
+            .iter()
+            .map(|&p| wrap::<T>(local::<T>(p, origin), &periods))
+            .collect();
+        // where the law puts them at its time 0 (a wall in place stays where it is)
+        let anchors: Vec<T::V> = if moving {
+            pts.iter()
+                .map(|&p| vec_from::<T>(local_law.anchor_of(vec_to::<T>(p), self.time)))
+                .collect()
+        } else {
+            pts.clone()
+        };
+        self.walls
+            .append_with_law(&pts, &anchors, local_law, moving, self.time);
+        self.motions.push(motion);
+        self.rebuild_walls();
+        self.changed();
+        self.derive_from_scene();
+        Ok(n0..self.n_boundary())
+    }
+
+    /// The motion laws of the walls (as given), each wall particle's law (an index into them,
+    /// None without), and each one's anchor: where its law puts it at time 0 (world
+    /// coordinates), in insertion order. A world rebuilt from them (a checkpoint) follows
+    /// the same laws bitwise.
+    pub fn boundary_motions(&self) -> (Vec<Motion>, Vec<Option<u32>>, Vec<[f64; 2]>) {
+        let (_, law, anchor) = self.walls.laws();
+        let anchor = anchor.iter().map(|&a| self.global(a)).collect();
+        (self.motions.clone(), law, anchor)
+    }
+
     /// Whether each wall particle moves, in insertion order.
     pub fn boundary_moving(&self) -> Vec<bool> {
         self.walls.moving()
@@ -451,6 +518,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.steps = steps;
         self.time = time;
         self.time_carry = carry;
+        if self.walls.has_laws() {
+            // walls that follow a law are where it puts them at this time
+            self.walls.apply_laws(time, true);
+            self.rebuild_walls();
+            self.fresh = false;
+        }
         if steps > 0 {
             self.due = Due::Nothing;
         }
@@ -478,6 +551,23 @@ impl<T: Real, K: Kernel> World<T, K> {
                 format!(
                     "{bad} is not a boundary particle (there are {})",
                     self.n_boundary()
+                ),
+            ));
+        }
+        let all: Vec<usize>;
+        let chosen = match ids {
+            Some(ids) => ids,
+            None => {
+                all = (0..self.n_boundary()).collect();
+                &all
+            }
+        };
+        if let Some(i) = self.walls.follows_law(chosen) {
+            return Err(SphError::invalid(
+                "indices",
+                format!(
+                    "wall particle {i} follows a motion law, which sets its velocity (give \
+                     the indices of the others)"
                 ),
             ));
         }
@@ -509,7 +599,8 @@ impl<T: Real, K: Kernel> World<T, K> {
             (
                 timestep::extent_along::<T>(a, &self.fluid.x) + self.params.resolved_spacing(),
                 timestep::max_norm::<T>(&self.fluid.v)
-                    .max(timestep::max_norm::<T>(&self.walls.velocity)),
+                    .max(timestep::max_norm::<T>(&self.walls.velocity))
+                    .max(self.walls.peak_law_speed()),
             )
         };
         if dt_derived {
@@ -869,12 +960,13 @@ impl<T: Real, K: Kernel> World<T, K> {
         std::mem::swap(&mut f.x, &mut self.next_x);
         std::mem::swap(&mut f.v, &mut self.next_v);
         self.method.get::<K>().commit(f);
-        if self.walls.advance(self.dt) {
+        self.steps += 1;
+        self.advance_clock(self.dt_now);
+        // walls with a velocity move by it, those with a law to its state at the new time
+        if self.walls.advance(self.dt, self.time) {
             self.rebuild_walls();
         }
         self.fresh = false;
-        self.steps += 1;
-        self.advance_clock(self.dt_now);
         Ok(())
     }
 

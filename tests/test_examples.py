@@ -48,7 +48,8 @@ def check_channel_flow(r: dict) -> None:
 
 
 def check_moving_wall(r: dict) -> None:
-    assert r["paddle_displacement"] == pytest.approx(r["paddle_expected"], abs=0.005)
+    # the paddle follows its sine law to round-off
+    assert r["paddle_displacement"] == pytest.approx(r["paddle_expected"], rel=0, abs=1e-12)
     assert 0.0 < r["wave_height_theory"] < 0.5
 
 

@@ -84,7 +84,9 @@ class SphWorld:
         positions: npt.ArrayLike,
         velocity: npt.ArrayLike = (0.0, 0.0),
         moving: bool | npt.ArrayLike = False,
+        motion: dict[str, Any] | None = None,
     ) -> npt.NDArray[np.int64]: ...
+    def boundary_motions(self) -> dict[str, Any]: ...
     @property
     def boundary_moving(self) -> npt.NDArray[np.bool_]: ...
     @property

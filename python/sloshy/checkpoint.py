@@ -38,6 +38,8 @@ _OLD_SOLVER_KEYS = {"densities": "densities", "dfsph_stiffness": "stiffness"}
 _SOLVER_PREFIX = "solver."
 # where the neighbour lists were built (world.neighbor_state()), with neighbor_lists
 _NEIGHBORS = "neighbors.build"
+# the walls' motion laws (world.boundary_motions()), with any
+_MOTIONS, _MOTION_LAW, _MOTION_ANCHORS = "motions", "boundary.law", "boundary.anchors"
 
 
 def state(world: SphWorld) -> dict[str, Any]:
@@ -49,6 +51,11 @@ def state(world: SphWorld) -> dict[str, Any]:
     build = world.neighbor_state()
     if build is not None:
         solver[_NEIGHBORS] = build
+    motions = world.boundary_motions()
+    if motions["motions"]:
+        solver[_MOTIONS] = motions["motions"]
+        solver[_MOTION_LAW] = motions["law"]
+        solver[_MOTION_ANCHORS] = motions["anchors"]
     return solver | {
         "format": FORMAT,
         "version": __version__,
@@ -85,9 +92,7 @@ def from_state(s: dict[str, Any]) -> SphWorld:
     params = dict(s["parameters"])
     world = SphWorld(**params)
     if len(s["boundary_positions"]):
-        world.add_boundary(
-            s["boundary_positions"], velocity=s["boundary_velocities"], moving=s["boundary_moving"]
-        )
+        _add_boundary(world, s)
     if len(s["positions"]):
         world.add_fluid(s["positions"], s["velocities"])
     solver = {k[len(_SOLVER_PREFIX) :]: v for k, v in s.items() if k.startswith(_SOLVER_PREFIX)}
@@ -99,6 +104,22 @@ def from_state(s: dict[str, Any]) -> SphWorld:
     # a clock past step 0 is a run in progress, which the core does not check again
     world.set_clock(int(s["steps"]), float(s["time"]), float(s.get("time_carry", 0.0)))
     return world
+
+
+def _add_boundary(world: SphWorld, s: dict[str, Any]) -> None:
+    """The walls of state `s`, in insertion order: those that follow a motion law from their
+    anchors (where the law puts them at time 0; the clock, set afterwards, moves them to
+    theirs), in runs of consecutive particles of one law."""
+    x, v, moving = s["boundary_positions"], s["boundary_velocities"], s["boundary_moving"]
+    law = np.asarray(s.get(_MOTION_LAW, np.full(len(x), -1)), dtype=np.int64)
+    motions = s.get(_MOTIONS, [])
+    anchors = s.get(_MOTION_ANCHORS)
+    cuts = [0, *(np.flatnonzero(np.diff(law)) + 1).tolist(), len(x)]
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        if law[a] < 0:
+            world.add_boundary(x[a:b], velocity=v[a:b], moving=moving[a:b])
+        else:
+            world.add_boundary(anchors[a:b], moving=bool(moving[a]), motion=motions[law[a]])
 
 
 def save(world: SphWorld, path: str | Path) -> Path:

@@ -296,17 +296,17 @@ SECTIONS = {
     "world": "SphWorld keyword arguments",
     "run": "defaults of `sloshy run`: until or steps, every or frame_time, format",
     "fluid": "fluid: a block (lower, size), a polygon (points) or a file (file); velocity",
-    "box": "tank walls lining a box: lower, size, layers, velocity, moving",
-    "wall": "walls along a polyline: points, layers, velocity, moving",
-    "polygon": "solid obstacles: points, layers (omit to fill), velocity, moving",
+    "box": "tank walls lining a box: lower, size, layers, velocity or motion, moving",
+    "wall": "walls along a polyline: points, layers, velocity or motion, moving",
+    "polygon": "solid obstacles: points, layers (omit to fill), velocity or motion, moving",
     "probe": "field probes (probes.csv of `sloshy run`): points or line, name, fields",
 }
 _KEYS = {
     "run": {"until", "steps", "every", "frame_time", "format"},
     "fluid": {"lower", "size", "points", "file", "velocity"},
-    "box": {"lower", "size", "layers", "velocity", "moving"},
-    "wall": {"points", "layers", "velocity", "moving"},
-    "polygon": {"points", "layers", "velocity", "moving"},
+    "box": {"lower", "size", "layers", "velocity", "moving", "motion"},
+    "wall": {"points", "layers", "velocity", "moving", "motion"},
+    "polygon": {"points", "layers", "velocity", "moving", "motion"},
     "probe": {"points", "line", "name", "fields"},
 }
 _LINE_KEYS = {"start", "end", "n"}
@@ -642,8 +642,10 @@ def build(
                     key = None
                     world.add_fluid(pts, vel)
                     continue
+                key = "motion"
+                motion = _motion(entry, base) if "motion" in entry else None
                 key = "moving"
-                moving = entry.get("moving", False)
+                moving = entry.get("moving", motion is not None)
                 if not isinstance(moving, bool):
                     raise TypeError(f"must be true or false, got {moving!r}")
                 key = "layers"
@@ -664,7 +666,10 @@ def build(
                         else sample_polygon(poly, dx, layers)
                     )
                 key = None
-                world.add_boundary(pts, velocity=velocity, moving=moving)
+                if motion is None:
+                    world.add_boundary(pts, velocity=velocity, moving=moving)
+                else:
+                    world.add_boundary(pts, moving=moving, motion=motion)
             except (TypeError, ValueError) as e:
                 msg = str(e)
                 if isinstance(e, _KeyedError):
@@ -705,6 +710,43 @@ class _KeyedError(TypeError):
     def __init__(self, keys: list[str], message: str):
         super().__init__(message)
         self.key = keys[0]
+
+
+def _motion(entry: dict[str, Any], base: Path) -> dict[str, Any]:
+    """A wall entry's motion law: as written, or ``{file = "name"}``, a CSV of rows t, vx, vy
+    (optionally under a header; relative to the scene file), as a table. The core checks the
+    law's numbers."""
+    if "velocity" in entry:
+        raise _KeyedError(["velocity"], "a wall with a motion law takes its velocity from it")
+    m = entry["motion"]
+    if not isinstance(m, dict):
+        raise TypeError(f"must be a table (motion = {{sine = {{...}}}}), got {m!r}")
+    if set(m) == {"file"}:
+        f = m["file"]
+        if not isinstance(f, str) or not f:
+            raise TypeError(f"file: must be a file name, got {f!r}")
+        path = Path(f) if Path(f).is_absolute() else base / f
+        if not path.is_file():
+            raise ValueError(f"file: {path}: no such file")
+        table = []
+        for k, line in enumerate(path.read_text().splitlines(), 1):
+            cells = [c.strip() for c in line.split("#", 1)[0].split(",")]
+            if cells == [""]:
+                continue
+            try:
+                table.append([float(c) for c in cells])
+                if len(cells) != 3:
+                    raise ValueError(f"file: {path}:{k}: rows must be t, vx, vy")
+            except ValueError as e:
+                if str(e).startswith("file:"):
+                    raise
+                if table:  # (before the first row: a header)
+                    raise ValueError(f"file: {path}:{k}: not a number: {line.strip()!r}") from None
+        table = np.array(table, dtype=float)
+        if table.ndim != 2 or table.shape[1] != 3:
+            raise ValueError(f"file: {path}: rows must be t, vx, vy")
+        return {"table": table.tolist()}
+    return m
 
 
 def _fluid_file(

@@ -4,6 +4,7 @@
 
 mod convert;
 mod errors;
+mod motion;
 mod world;
 
 use crate::sampling;

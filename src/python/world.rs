@@ -496,15 +496,45 @@ impl SphWorld {
     /// place and the velocity enters the viscous term only (a lid, a sliding plate); with
     /// moving=True they move at that velocity (moving may also be an (M,) bool array). Returns
     /// their indices (rows of the boundary arrays). Rejected input raises and adds nothing.
-    #[pyo3(signature = (positions, velocity=None, moving=None), text_signature = "(self, positions, velocity=(0.0, 0.0), moving=False)")]
+    /// motion: a motion law (a dict, see the user guide: {"sine": {"amplitude": (ax, ay),
+    /// "period": T, "phase": phi}}, {"table": [[t, vx, vy], ...]} or {"rotate": {"centre":
+    /// (x, y), "omega": w}}), evaluated in the core each step: the walls' velocity is the
+    /// law's and, with moving (then True by default), so is their position, positions being
+    /// where they are now; velocity is then not given.
+    #[pyo3(signature = (positions, velocity=None, moving=None, motion=None), text_signature = "(self, positions, velocity=(0.0, 0.0), moving=False, motion=None)")]
     fn add_boundary<'py>(
         &self,
         py: Python<'py>,
         positions: &Bound<'py, PyAny>,
         velocity: Option<&Bound<'py, PyAny>>,
         moving: Option<&Bound<'py, PyAny>>,
+        motion: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
         let pos = points_arg(py, "positions", positions)?;
+        if let Some(m) = motion.filter(|m| !m.is_none()) {
+            let law = super::motion::motion_arg(py, m)?;
+            if velocity.is_some_and(|v| !v.is_none()) {
+                return Err(PyValueError::new_err(
+                    "velocity: a wall with a motion law takes its velocity from the law",
+                ));
+            }
+            let moving = match moving.filter(|m| !m.is_none()) {
+                None => true,
+                Some(m) if m.is_instance_of::<pyo3::types::PyBool>() => m.extract()?,
+                Some(_) => {
+                    return Err(PyTypeError::new_err(
+                        "moving: with a motion law, one flag for all (True or False)",
+                    ))
+                }
+            };
+            let r = self
+                .run(
+                    py,
+                    |world| with!(world, w => w.add_walls_with_motion(&pos, law, moving)),
+                )?
+                .map_err(|e| to_py_err(py, e))?;
+            return Ok(index_range(py, r));
+        }
         let n = pos.len();
         // one velocity for all (2 numbers) or one per particle ((M, 2))
         let velocities = match velocity {
@@ -563,6 +593,23 @@ impl SphWorld {
             )?
             .map_err(|e| to_py_err(py, e))?;
         Ok(index_range(py, r))
+    }
+
+    /// The walls' motion laws: {"motions": [the laws' dicts, as given], "law": (M,) int64,
+    /// each wall particle's law (an index into motions; -1: none), "anchors": (M, 2) float64,
+    /// where its law puts it at time 0}, in insertion order (checkpoints keep them).
+    fn boundary_motions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let (laws, law, anchors) = self.run(py, |world| with!(world, w => w.boundary_motions()))?;
+        let d = PyDict::new(py);
+        let dicts = laws
+            .iter()
+            .map(|m| super::motion::motion_dict(py, m))
+            .collect::<PyResult<Vec<_>>>()?;
+        d.set_item("motions", dicts)?;
+        let law: Vec<i64> = law.iter().map(|k| k.map_or(-1, i64::from)).collect();
+        d.set_item("law", law.into_pyarray(py))?;
+        d.set_item("anchors", array2(py, anchors))?;
+        Ok(d)
     }
 
     /// Whether each wall particle moves, (M,) bool, in insertion order.

@@ -1,0 +1,227 @@
+"""Wall motion laws evaluated in the core each step (sine, table, rotation): the walls follow
+their law to round-off, their velocity is its derivative, checkpoints resume bitwise, bad laws
+are refused naming the argument, and scene files write them as motion = {...}."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sloshy
+from sloshy import checkpoint, scenes
+
+DX = 0.1
+
+
+def _tank(motion, moving=None, threads=2, fluid=(1.4, 0.5)) -> sloshy.SphWorld:
+    w = sloshy.SphWorld(spacing=DX, gravity=(0.0, -9.81), threads=threads, domain=(-1, -1, 3, 3))
+    w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.5), DX, 3), motion=motion, moving=moving)
+    w.add_fluid(sloshy.sample_lattice((0.3, 0.3), fluid, DX))
+    return w
+
+
+SINE = {"sine": {"amplitude": (0.05, 0.02), "period": 0.8, "phase": 0.3}}
+TABLE = {"table": [[0.0, 0.0, 0.0], [0.1, 0.4, 0.0], [0.3, -0.2, 0.1], [0.4, 0.0, 0.0]]}
+ROTATE = {"rotate": {"centre": (1.0, 0.75), "omega": 0.7}}
+
+
+def _sine(t: float) -> tuple[np.ndarray, np.ndarray]:
+    a, w, phi = np.array([0.05, 0.02]), 2 * np.pi / 0.8, 0.3
+    return a * (np.sin(w * t + phi) - np.sin(phi)), a * w * np.cos(w * t + phi)
+
+
+def _table(t: float) -> tuple[np.ndarray, np.ndarray]:
+    """The exact integral of TABLE's piecewise-linear velocity (by the trapezoid rule on a fine
+    grid of the same pieces, exact for linear pieces), and the velocity."""
+    rows = np.array(TABLE["table"])
+    ts = np.union1d(np.linspace(0, min(t, 0.4), 4001), rows[:, 0][rows[:, 0] <= t])
+    v = np.stack([np.interp(ts, rows[:, 0], rows[:, k]) for k in (1, 2)], axis=1)
+    d = np.trapezoid(v, ts, axis=0) if len(ts) > 1 else np.zeros(2)
+    d += np.maximum(t - 0.4, 0) * rows[-1, 1:]  # held at the last row's velocity (0)
+    return d, np.array([np.interp(t, rows[:, 0], rows[:, k]) for k in (1, 2)])
+
+
+@pytest.mark.parametrize(("motion", "law"), [(SINE, _sine), (TABLE, _table)])
+def test_a_translating_wall_follows_its_law_to_round_off(motion, law):
+    w = _tank(motion)
+    x0 = w.boundary_positions
+    for _ in range(5):
+        w.step(150)
+        d, v = law(w.time)
+        np.testing.assert_allclose(w.boundary_positions, x0 + d, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(w.boundary_velocities, np.tile(v, (len(x0), 1)), atol=1e-12)
+    assert w.time == pytest.approx(750 * 5e-4)
+    # the fluid moves with its tank: nothing leaks, the world is sane
+    assert w.n_fluid == 14 * 5 and np.isfinite(w.positions).all()
+
+
+@pytest.mark.parametrize("moving", [True, False])
+def test_a_rotating_wall_turns_about_its_centre(moving):
+    """moving: the walls turn about the centre by omega t, keeping their distances; in place
+    (moving=False): they stay and show the viscous term the velocity omega x r (a spinning
+    cylinder)."""
+    w = _tank(ROTATE, moving=moving, fluid=(0.2, 0.2))
+    x0 = w.boundary_positions
+    c = np.array([1.0, 0.75])
+    w.step(400)
+    theta = 0.7 * w.time
+    rot = np.array([[np.cos(theta), -np.sin(theta)], [np.sin(theta), np.cos(theta)]])
+    want = c + (x0 - c) @ rot.T if moving else x0
+    np.testing.assert_allclose(w.boundary_positions, want, rtol=0, atol=1e-12)
+    r = w.boundary_positions - c
+    np.testing.assert_allclose(w.boundary_velocities, 0.7 * np.stack([-r[:, 1], r[:, 0]], 1),
+                               rtol=0, atol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(np.hypot(*r.T), np.hypot(*(x0 - c).T), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "motion",
+    [
+        SINE,
+        TABLE,
+        ROTATE,
+        {"rotate": {"centre": (1.0, 0.75), "sine": {"amplitude": 0.1, "period": 0.5}}},
+        {"rotate": {"centre": (1.0, 0.75), "table": [[0.0, 0.0], [0.2, 1.0], [0.4, 0.0]]}},
+    ],
+)
+def test_a_checkpoint_resumes_a_law_bitwise(tmp_path, motion):
+    a = _tank(motion)
+    a.step(300)
+    b = checkpoint.load(checkpoint.save(a, tmp_path / "c.npz"))
+    assert b.boundary_motions()["motions"] == a.boundary_motions()["motions"]
+    np.testing.assert_array_equal(b.boundary_positions, a.boundary_positions)
+    a.step(300)
+    b.step(300)
+    for k in ("positions", "velocities", "boundary_positions", "boundary_velocities"):
+        np.testing.assert_array_equal(getattr(b, k), getattr(a, k))
+
+
+def test_laws_mix_with_plain_walls_in_insertion_order(tmp_path):
+    w = sloshy.SphWorld(spacing=DX, gravity=(0.0, -9.81), domain=(-1, -1, 3, 3))
+    fixed = w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.5), DX, 3))
+    paddle = w.add_boundary(sloshy.sample_lattice((0.9, 0.35), (0.2, 0.4), DX), motion=ROTATE)
+    lid = w.add_boundary(sloshy.sample_polyline([[0, 1.6], [2, 1.6]], DX, 1), velocity=(1.0, 0.0))
+    w.add_fluid(sloshy.sample_lattice((0.3, 0.3), (0.5, 0.5), DX))
+    m = w.boundary_motions()
+    assert (m["law"][fixed] == -1).all() and (m["law"][paddle] == 0).all()
+    assert (m["law"][lid] == -1).all() and len(m["motions"]) == 1
+    w.step(100)
+    r = checkpoint.load(checkpoint.save(w, tmp_path / "c.npz"))
+    np.testing.assert_array_equal(r.boundary_motions()["law"], m["law"])
+    w.step(100)
+    r.step(100)
+    np.testing.assert_array_equal(r.boundary_positions, w.boundary_positions)
+    np.testing.assert_array_equal(r.positions, w.positions)
+    with pytest.raises(ValueError, match="indices: wall particle .* follows a motion law"):
+        w.set_boundary_velocity((0.0, 1.0))
+    w.set_boundary_velocity((0.0, 0.0), indices=lid)  # the others can still be set
+
+
+def test_the_sound_speed_counts_a_laws_peak_speed():
+    # 10 x max(free fall of the 0.5-deep fluid plus dx, the fastest wall speed the law reaches)
+    fast = {"sine": {"amplitude": (0.5, 0.0), "period": 0.5}}  # peak 2 pi m/s
+    w = _tank(fast)
+    assert w.sound_speed == pytest.approx(10 * 0.5 * 2 * np.pi / 0.5)
+    slow = _tank(SINE)
+    assert slow.sound_speed == pytest.approx(10 * np.sqrt(2 * 9.81 * (0.4 + DX)))
+
+
+@pytest.mark.parametrize(
+    ("kw", "error", "match"),
+    [
+        ({"motion": {"spin": {}}}, ValueError, 'motion: unknown form "spin"'),
+        ({"motion": {"sine": {}, "table": []}}, ValueError, "motion: must have exactly one entry"),
+        ({"motion": "sine"}, TypeError, "motion: must be a dict"),
+        ({"motion": {"sine": {"amplitude": (1, 0)}}}, ValueError, "motion.sine: missing period"),
+        (
+            {"motion": {"sine": {"amplitude": (1, 0), "period": -1}}},
+            ValueError,
+            "motion: sine: period must be positive",
+        ),  # fmt: skip
+        (
+            {"motion": {"sine": {"amplitude": 1, "period": 1}}},
+            ValueError,
+            "motion.sine.amplitude: must be 2 numbers",
+        ),  # fmt: skip
+        (
+            {"motion": {"sine": {"amplitude": (1, 0), "period": 1, "freq": 2}}},
+            ValueError,
+            "motion.sine.freq: unknown key",
+        ),  # fmt: skip
+        ({"motion": {"table": [[0, 1, 0]]}}, ValueError, "motion: table: needs at least 2 rows"),
+        ({"motion": {"table": [[1, 1, 0], [0, 1, 0]]}}, ValueError, "strictly increasing"),
+        ({"motion": {"table": [[0, 1], [1, 1]]}}, ValueError, "motion.table: must be rows of 3"),
+        (
+            {"motion": {"rotate": {"centre": (0, 0)}}},
+            ValueError,
+            "motion.rotate: give one of omega, sine or table, got none",
+        ),  # fmt: skip
+        (
+            {"motion": {"rotate": {"centre": (0, 0), "omega": float("nan")}}},
+            ValueError,
+            "motion: rotate: omega must be finite",
+        ),  # fmt: skip
+        ({"motion": SINE, "velocity": (1, 0)}, ValueError, "velocity: a wall with a motion law"),
+        ({"motion": SINE, "moving": np.array([True, False])}, TypeError, "moving: with a motion"),
+    ],
+)
+def test_bad_laws_are_refused_naming_the_argument(kw, error, match):
+    w = sloshy.SphWorld(spacing=DX)
+    with pytest.raises(error, match=match):
+        w.add_boundary([[0.0, 0.0], [0.1, 0.0]], **kw)
+    assert w.n_boundary == 0 and w.boundary_motions()["motions"] == []
+
+
+def test_threads_split_and_agree_bitwise():
+    """A shaken tank large enough that the force pass splits across threads (checked) gives
+    the same bits on 1, 2 and 3 threads."""
+    runs = []
+    for threads in (1, 2, 3):
+        w = sloshy.SphWorld(spacing=0.01, gravity=(0.0, -9.81), threads=threads, dt=1e-4,
+                            domain=(-1, -1, 3, 3))  # fmt: skip
+        w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.0), 0.01, 3), motion=SINE)
+        w.add_fluid(sloshy.sample_lattice((0.03, 0.03), (1.94, 0.4), 0.01))
+        w.step(20)
+        assert threads == 1 or w.force_pass_threads > 1
+        runs.append((w.positions, w.velocities, w.boundary_positions))
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_scene_files_write_laws_and_tables_from_files(tmp_path):
+    (tmp_path / "piston.csv").write_text("t, vx, vy\n0, 0, 0\n0.1, 0.5, 0\n0.2, 0, 0\n")
+    (tmp_path / "s.toml").write_text(
+        "[world]\nspacing = 0.1\ndomain = [-1, -1, 3, 3]\n"
+        "[[box]]\nlower = [0, 0]\nsize = [2, 1.5]\nmotion = {sine = {amplitude = [0.05, 0], "
+        "period = 0.8}}\n"
+        '[[wall]]\npoints = [[0.5, 0.3], [0.5, 1.2]]\nlayers = 2\nmotion = {file = "piston.csv"}\n'
+        "[[polygon]]\npoints = [[1.2, 0.6], [1.4, 0.6], [1.4, 0.8]]\nmoving = false\n"
+        "motion = {rotate = {centre = [1.3, 0.7], omega = 2.0}}\n"
+        "[[fluid]]\nlower = [0.6, 0.3]\nsize = [0.5, 0.3]\n"
+    )
+    w, _ = scenes.load(tmp_path / "s.toml")
+    m = w.boundary_motions()
+    assert [next(iter(d)) for d in m["motions"]] == ["sine", "table", "rotate"]
+    assert m["motions"][1]["table"] == [[0.0, 0.0, 0.0], [0.1, 0.5, 0.0], [0.2, 0.0, 0.0]]
+    moving = w.boundary_moving
+    assert moving[m["law"] == 0].all() and moving[m["law"] == 1].all()
+    assert not moving[m["law"] == 2].any()
+    x0 = w.boundary_positions
+    w.step(600)  # 0.3 s: the piston has moved 0.05 (the table's integral) and stopped
+    piston = m["law"] == 1
+    moved = w.boundary_positions[piston] - x0[piston]
+    np.testing.assert_allclose(moved, np.tile([0.05, 0.0], (len(moved), 1)), atol=1e-12)
+    for bad, match in [
+        ("motion = {sine = {amplitude = [1, 0]}}", "box\\[0\\]\\.motion.sine: missing period"),
+        ('motion = {file = "none.csv"}', "box\\[0\\].motion: file: .*none.csv: no such file"),
+        (
+            "velocity = [1, 0]\nmotion = {rotate = {centre = [0, 0], omega = 1}}",
+            "box\\[0\\].velocity: a wall with a motion law",
+        ),  # fmt: skip
+    ]:
+        (tmp_path / "b.toml").write_text(
+            f"[world]\nspacing = 0.1\n[[box]]\nlower = [0, 0]\nsize = [2, 1.5]\n{bad}\n"
+        )
+        with pytest.raises(scenes.SceneError, match=match):
+            scenes.load(tmp_path / "b.toml")
