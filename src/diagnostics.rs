@@ -3,7 +3,9 @@
 
 use crate::kernel::Kernel;
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
-use crate::params::{Choice, DtSource, Params, ParticleMass, SoundSpeedSource, TimeStep};
+use crate::params::{
+    Choice, DtSource, Params, ParticleMass, SoundSpeedSource, TimeStep, ViscosityModel,
+};
 use crate::particles::{Fluid, Walls};
 use crate::real::{vec_to, Real, Vector};
 use crate::solver::Method;
@@ -134,10 +136,17 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         } else {
             String::new()
         },
-        if p.viscosity > 0.0 {
-            format!("nu = {} ({})", num(p.viscosity), p.viscosity_form.name())
-        } else {
-            "off".to_string()
+        match p.viscosity_model {
+            ViscosityModel::Artificial => format!(
+                "artificial (Monaghan 1992), alpha = {}, as a kinematic viscosity alpha h c0 / 8 \
+                 = {}",
+                num(p.artificial_viscosity),
+                num(p.effective_viscosity())
+            ),
+            ViscosityModel::Laminar if p.viscosity > 0.0 => {
+                format!("nu = {} ({})", num(p.viscosity), p.viscosity_form.name())
+            }
+            ViscosityModel::Laminar => "off".to_string(),
         },
         if p.particle_shifting > 0.0 {
             format!("A = {}", num(p.particle_shifting))

@@ -37,8 +37,8 @@ pub use error::SphError;
 pub use kernel::{CubicSpline, Kernel, QuinticSpline, SmoothingKernel, WendlandC2};
 pub use params::{
     scene_sound_speed, scene_speed, Choice, DtSource, KernelKind, Params, ParticleMass, Precision,
-    PreflightMode, Solver, SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm, WallModel,
-    WallSlip,
+    PreflightMode, Solver, SoundSpeedRule, SoundSpeedSource, TimeStep, ViscosityForm,
+    ViscosityModel, WallModel, WallSlip,
 };
 pub use preflight::Finding;
 pub use probes::Field;

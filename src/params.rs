@@ -141,6 +141,23 @@ choice! {
 }
 
 choice! {
+    /// The viscosity model of the momentum equation.
+    ViscosityModel, "viscosity_model" {
+        /// The laminar viscous term of Morris et al. (1997) with the kinematic viscosity
+        /// `viscosity` (in the form `viscosity_form`).
+        #[default]
+        Laminar = "laminar",
+        /// Monaghan's (1992) artificial viscosity: for approaching pairs (v_ij . x_ij < 0),
+        /// Pi_ij = -alpha c0 h mu_ij / rho_ij with mu_ij = v_ij . x_ij / (r^2 + 0.01 h^2) and
+        /// rho_ij = (rho_i + rho_j) / 2, added to the pair's pressure term; alpha is
+        /// `artificial_viscosity`. Its kinematic viscosity is alpha h c0 / 8 in 2D (Monaghan
+        /// 2005, Rep. Prog. Phys. 68), which the viscous time-step limit uses; `viscosity`
+        /// is not used. Needs a sound speed: WCSPH and delta-SPH.
+        Artificial = "artificial",
+    }
+}
+
+choice! {
     /// Where the sound speed comes from when it is not given.
     SoundSpeedRule, "sound_speed" {
         /// From the scene (DESIGN.md section 1): c0 = 10 U with U the largest expected speed,
@@ -336,6 +353,11 @@ pub struct Params {
     pub clamp_pressure: bool,
     /// Density used in the viscous term of a pair.
     pub viscosity_form: ViscosityForm,
+    /// The viscosity model: laminar (`viscosity`) or artificial (`artificial_viscosity`).
+    pub viscosity_model: ViscosityModel,
+    /// alpha of the artificial viscosity, in [0, 1]. Default 0.01 (DualSPHysics' default,
+    /// Crespo et al. 2015, Comput. Phys. Commun. 187; 0.01-0.1 in Monaghan 1992).
+    pub artificial_viscosity: f64,
     /// Verlet neighbour lists: each particle's neighbours within the support radius plus a
     /// skin of `neighbor_skin` h, built with the grid and read by the fluid passes of every
     /// step until some particle has moved half the skin (docs/performance.md measures the
@@ -409,6 +431,8 @@ impl Default for Params {
             domain: None,
             clamp_pressure: true,
             viscosity_form: ViscosityForm::Symmetric,
+            viscosity_model: ViscosityModel::Laminar,
+            artificial_viscosity: 0.01,
             neighbor_lists: true,
             neighbor_skin: 0.25,
             periodic: [false, false],
@@ -453,6 +477,17 @@ impl Params {
     /// parameters, see [`SoundSpeedRule::Scene`]).
     pub fn resolved_sound_speed(&self) -> f64 {
         self.sound_speed.unwrap_or_else(|| self.seed_sound_speed())
+    }
+
+    /// The kinematic viscosity the momentum equation has: `viscosity` (laminar), or the
+    /// artificial viscosity's alpha h c0 / 8 (2D; Monaghan 2005).
+    pub fn effective_viscosity(&self) -> f64 {
+        match self.viscosity_model {
+            ViscosityModel::Laminar => self.viscosity,
+            ViscosityModel::Artificial => {
+                self.artificial_viscosity * self.h * self.resolved_sound_speed() / 8.0
+            }
+        }
     }
 
     /// The seed's sound speed |g| / eta.
@@ -592,6 +627,22 @@ impl Params {
                 format!("must be in 1 ..= 100000, got {}", self.max_iterations),
             ));
         }
+        if !(self.artificial_viscosity.is_finite()
+            && (0.0..=1.0).contains(&self.artificial_viscosity))
+        {
+            return Err(SphError::invalid(
+                "artificial_viscosity",
+                format!("must be in [0, 1], got {}", self.artificial_viscosity),
+            ));
+        }
+        if self.viscosity_model == ViscosityModel::Artificial && self.solver == Solver::Dfsph {
+            return Err(SphError::invalid(
+                "viscosity_model",
+                "artificial viscosity scales with a sound speed, which dfsph (incompressible) \
+                 does not have: use it with wcsph or delta_sph, or dfsph with the laminar \
+                 viscosity",
+            ));
+        }
         if !(self.ramp_time.is_finite() && self.ramp_time >= 0.0) {
             return Err(SphError::invalid(
                 "ramp_time",
@@ -669,6 +720,7 @@ mod tests {
         round_trip::<WallSlip>();
         round_trip::<TimeStep>();
         round_trip::<ViscosityForm>();
+        round_trip::<ViscosityModel>();
         round_trip::<Precision>();
         round_trip::<PreflightMode>();
         round_trip::<ParticleMass>();

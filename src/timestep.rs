@@ -157,7 +157,7 @@ pub fn limits<T: Real>(
     StepLimits {
         h: params.h,
         signal_speed: c0 + max_speed,
-        viscosity: params.viscosity,
+        viscosity: params.effective_viscosity(),
         max_speed,
         // DFSPH: the non-pressure forces (its pressure acceleration needs dt to be known;
         // taking the last step's instead was measured worse: dam break front 0.05 a ->

@@ -30,6 +30,11 @@ METHODS = [
     for wall in ("summation", "adami")
 ]
 methods = st.sampled_from(METHODS)
+#: Monaghan's artificial viscosity in place of the laminar term (WCSPH and delta-SPH only).
+ARTIFICIAL = [
+    {"solver": "wcsph", "wall_model": "adami", "viscosity_model": "artificial"},
+    {"solver": "delta_sph", "wall_model": "summation", "viscosity_model": "artificial"},
+]
 EPS = {"f64": float(np.finfo(np.float64).eps), "f32": float(np.finfo(np.float32).eps)}
 
 
@@ -367,7 +372,9 @@ STEPS = 12
 
 
 @pytest.mark.parametrize("precision", ["f64", "f32"])
-@pytest.mark.parametrize("method", METHODS, ids=lambda m: f"{m['solver']}-{m['wall_model']}")
+@pytest.mark.parametrize(
+    "method", METHODS + ARTIFICIAL, ids=lambda m: "-".join(str(v) for v in m.values())
+)
 def test_thread_count_gives_bitwise_equal_results(method, precision):
     """1 and 3 threads give bitwise equal states, for every solver x wall model, on a world
     large enough that the passes split (checked: more than one worker computed the force

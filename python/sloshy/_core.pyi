@@ -75,6 +75,8 @@ class SphWorld:
         max_iterations: int = 100,
         preflight: Literal["warn", "error", "off"] = "warn",
         particle_mass: Literal["lattice", "seed"] = "lattice",
+        viscosity_model: Literal["laminar", "artificial"] = "laminar",
+        artificial_viscosity: float = 0.01,
     ) -> SphWorld: ...
     def add_fluid(
         self, positions: npt.ArrayLike, velocities: npt.ArrayLike | None = None
@@ -212,6 +214,10 @@ class SphWorld:
     def clamp_pressure(self) -> bool: ...
     @property
     def viscosity_form(self) -> Literal["symmetric", "seed"]: ...
+    @property
+    def viscosity_model(self) -> Literal["laminar", "artificial"]: ...
+    @property
+    def artificial_viscosity(self) -> float: ...
     @property
     def threads(self) -> int | None: ...
     @property

@@ -153,6 +153,10 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///   clamp_pressure: clamp negative pressures to 0. Default True.
 ///   viscosity_form: "symmetric" (rho_ij = (rho_i + rho_j) / 2, conserves momentum) or
 ///     "seed" (rho_ij = rho_j). Default "symmetric".
+///   viscosity_model: "laminar" (the viscous term of `viscosity`) or "artificial"
+///     (Monaghan 1992: Pi_ij = -alpha c0 h mu_ij / rho_ij for approaching pairs, alpha =
+///     artificial_viscosity; `viscosity` then unused; wcsph and delta_sph). Default "laminar".
+///   artificial_viscosity: alpha, in [0, 1]. Default 0.01 (DualSPHysics').
 ///   threads: worker threads for this world, or None for all cores (one while the world has
 ///     fewer than 2,048 fluid particles, where a second thread costs more than it saves).
 ///     Results are bitwise identical for any thread count.
@@ -300,7 +304,8 @@ impl SphWorld {
                         wall_model=None, wall_slip=None, background_pressure=None,
                         particle_shifting=None, kernel=None, solver=None, time_step=None,
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
-                        max_iterations=None, preflight=None, particle_mass=None),
+                        max_iterations=None, preflight=None, particle_mass=None,
+                        viscosity_model=None, artificial_viscosity=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=None, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
@@ -310,7 +315,8 @@ impl SphWorld {
                              wall_slip='no-slip', background_pressure=0.0, particle_shifting=0.0, \
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
                              dt_safety=1.0, density_diffusion=0.1, density_tolerance=0.001, \
-                             max_iterations=100, preflight='warn', particle_mass='lattice')")]
+                             max_iterations=100, preflight='warn', particle_mass='lattice', \
+                             viscosity_model='laminar', artificial_viscosity=0.01)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -346,6 +352,8 @@ impl SphWorld {
         max_iterations: Option<&Bound<'_, PyAny>>,
         preflight: Option<&Bound<'_, PyAny>>,
         particle_mass: Option<&Bound<'_, PyAny>>,
+        viscosity_model: Option<&Bound<'_, PyAny>>,
+        artificial_viscosity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
@@ -440,6 +448,12 @@ impl SphWorld {
                 .map_or(d.max_iterations, |m| m as u32),
             preflight: choice_arg(preflight)?,
             particle_mass: choice_arg(particle_mass)?,
+            viscosity_model: choice_arg(viscosity_model)?,
+            artificial_viscosity: float_arg(
+                "artificial_viscosity",
+                artificial_viscosity,
+                d.artificial_viscosity,
+            )?,
         };
         let world = match precision {
             Precision::F64 => KernelWorld::new(params).map(AnyWorld::F64),
@@ -735,6 +749,8 @@ impl SphWorld {
         d.set_item("max_iterations", p.max_iterations)?;
         d.set_item("preflight", p.preflight.name())?;
         d.set_item("particle_mass", p.particle_mass.name())?;
+        d.set_item("viscosity_model", p.viscosity_model.name())?;
+        d.set_item("artificial_viscosity", p.artificial_viscosity)?;
         Ok(d)
     }
 
@@ -1173,6 +1189,20 @@ impl SphWorld {
     #[getter]
     fn clamp_pressure(&self) -> PyResult<bool> {
         self.with_world(|world| with!(world, w => w.params().clamp_pressure))
+    }
+
+    /// "laminar" or "artificial".
+    #[getter]
+    fn viscosity_model(&self) -> PyResult<&'static str> {
+        Ok(self
+            .with_world(|world| with!(world, w => w.params().viscosity_model))?
+            .name())
+    }
+
+    /// alpha of the artificial viscosity.
+    #[getter]
+    fn artificial_viscosity(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().artificial_viscosity))
     }
 
     /// "symmetric" or "seed".

@@ -16,7 +16,7 @@ use crate::neighbors::CellGrid;
 use crate::params::Params;
 use crate::particles::{to_insertion_order, Fluid, FluidView};
 use crate::real::{vec_from, Real, Vector};
-use crate::sph::{self, Diffusion, ForceMode, Shifting};
+use crate::sph::{self, Diffusion, ForceMode, Shifting, Viscosity};
 
 /// delta-SPH's per-particle work arrays (grid order); the density itself is the fluid's.
 #[derive(Clone, Debug, Default)]
@@ -109,8 +109,10 @@ impl<T: Real, K: Kernel> Method<T, K> for DeltaSph<T> {
             ph.kernel,
             ph.mass,
             T::V::ZERO,
-            T::ZERO,
-            p.viscosity_form,
+            Viscosity::Laminar {
+                nu: T::ZERO,
+                form: p.viscosity_form,
+            },
             ForceMode::Continuity(diffusion),
             fluid,
             ph.walls.view(),

@@ -8,10 +8,10 @@ use crate::eos::{equation_of_state, Tait};
 use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
-use crate::params::{Params, WallModel};
+use crate::params::{Params, ViscosityModel, WallModel};
 use crate::particles::{Fluid, WallImpedance, WallView, Walls};
 use crate::real::Real;
-use crate::sph::{self, ForceMode, Shifting};
+use crate::sph::{self, ForceMode, Shifting, Viscosity};
 use std::sync::atomic::AtomicU64;
 
 /// The general stability-limit coefficients (acoustic, viscous, force): a Courant number of 1
@@ -149,12 +149,21 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             clamp: self.eos.clamp,
         });
         let walls = self.walls.view().map(|w| WallView { impedance, ..w });
+        let p = self.params;
+        let viscosity = match p.viscosity_model {
+            ViscosityModel::Laminar => Viscosity::Laminar {
+                nu: self.nu,
+                form: p.viscosity_form,
+            },
+            ViscosityModel::Artificial => Viscosity::Artificial {
+                alpha_c_h: T::from_f64(p.artificial_viscosity * p.resolved_sound_speed() * p.h),
+            },
+        };
         sph::forces(
             self.kernel,
             self.mass,
             self.gravity,
-            self.nu,
-            self.params.viscosity_form,
+            viscosity,
             mode,
             self.fluid.view(self.grid),
             walls,

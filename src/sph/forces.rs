@@ -1,7 +1,7 @@
 //! The force pass: body force, pressure force (Monaghan 1992, "Smoothed particle
 //! hydrodynamics", Annu. Rev. Astron. Astrophys. 30) and laminar viscosity (Morris, Fox & Zhu
 //! 1997, "Modeling low Reynolds number incompressible flows using SPH", J. Comput. Phys. 136)
-//! in one neighbour pass, which with delta-SPH also sums the continuity equation's density rate.
+//! or Monaghan's (1992) artificial viscosity in one neighbour pass, which with delta-SPH also sums the continuity equation's density rate.
 //!
 //! Measured (docs/performance.md): one fused pass loads a pair's distance, kernel derivative
 //! and densities once, not three times; and the pressure term reads p / rho^2, stored by the
@@ -14,6 +14,31 @@ use crate::params::ViscosityForm;
 use crate::particles::{FluidView, WallImpedance, WallView};
 use crate::real::{Real, Vector};
 use std::sync::atomic::{AtomicU64, Ordering};
+
+/// The viscous term of a force pass.
+#[derive(Clone, Copy, Debug)]
+pub enum Viscosity<T: Real> {
+    /// Laminar viscosity of kinematic viscosity `nu` (0: none) in `form`.
+    Laminar {
+        /// Kinematic viscosity.
+        nu: T,
+        /// The pair density of the term.
+        form: ViscosityForm,
+    },
+    /// Monaghan's artificial viscosity, alpha c0 h given (see
+    /// [`crate::params::ViscosityModel::Artificial`]); applied with the pressure force only.
+    Artificial {
+        /// alpha c0 h.
+        alpha_c_h: T,
+    },
+}
+
+/// The viscous terms a pass is compiled for (`VISC`): none, laminar in the symmetric or the
+/// seed's form, artificial.
+const NONE: u8 = 0;
+const SYMMETRIC: u8 = 1;
+const SEED: u8 = 2;
+const ARTIFICIAL: u8 = 3;
 
 /// What the force pass computes besides the body force and viscosity.
 #[derive(Clone, Copy, Debug)]
@@ -55,8 +80,7 @@ pub fn forces<T: Real, K: Kernel>(
     kernel: &SmoothingKernel<T, K>,
     mass: T,
     gravity: T::V,
-    nu: T,
-    form: ViscosityForm,
+    viscosity: Viscosity<T>,
     mode: ForceMode<T>,
     fluid: FluidView<'_, T>,
     boundary: Option<WallView<'_, T>>,
@@ -88,38 +112,61 @@ pub fn forces<T: Real, K: Kernel>(
         eps: T::from_f64(0.01) * kernel.h() * kernel.h(),
         mass,
         gravity,
-        visc_scale: T::from_f64(2.0) * nu * mass,
+        visc_scale: match viscosity {
+            Viscosity::Laminar { nu, .. } => T::from_f64(2.0) * nu * mass,
+            Viscosity::Artificial { .. } => T::ZERO,
+        },
+        alpha_c_h: match viscosity {
+            Viscosity::Artificial { alpha_c_h } => alpha_c_h,
+            Viscosity::Laminar { .. } => T::ZERO,
+        },
         diffusion,
     };
     // every choice made here, once, and compiled: no per-pair branches on it
     let args = (fluid, boundary, lists);
     macro_rules! go {
-        ($v:literal, $s:literal, $p:literal, $pr:literal, $ct:literal) => {
-            forces_impl::<T, K, $v, $s, $p, $pr, $ct>(kernel, c, args, acc, drho, threads)
+        ($v:expr, $p:literal, $pr:literal, $ct:literal) => {
+            forces_impl::<T, K, { $v }, $p, $pr, $ct>(kernel, c, args, acc, drho, threads)
         };
     }
     macro_rules! by_mode {
-        ($v:literal, $s:literal, $p:literal) => {
+        ($v:expr, $p:literal) => {
             match mode {
-                ForceMode::Pressure { .. } => go!($v, $s, $p, true, false),
-                ForceMode::Continuity(_) => go!($v, $s, $p, false, true),
-                ForceMode::NoPressure => go!($v, $s, $p, false, false),
+                ForceMode::Pressure { .. } => go!($v, $p, true, false),
+                ForceMode::Continuity(_) => go!($v, $p, false, true),
+                ForceMode::NoPressure => go!($v, $p, false, false),
             }
         };
     }
     macro_rules! by_periodic {
-        ($v:literal, $s:literal) => {
+        ($v:expr) => {
             if fluid.grid.is_periodic() {
-                by_mode!($v, $s, true)
+                by_mode!($v, true)
             } else {
-                by_mode!($v, $s, false)
+                by_mode!($v, false)
             }
         };
     }
-    match (nu == T::ZERO, form) {
-        (true, _) => by_periodic!(false, true),
-        (false, ViscosityForm::Symmetric) => by_periodic!(true, true),
-        (false, ViscosityForm::Seed) => by_periodic!(true, false),
+    // artificial viscosity rides on the pressure term: only the pressure mode has it
+    let pressure = matches!(mode, ForceMode::Pressure { .. });
+    match viscosity {
+        Viscosity::Laminar { nu, .. } if nu == T::ZERO => by_periodic!(NONE),
+        Viscosity::Laminar {
+            form: ViscosityForm::Symmetric,
+            ..
+        } => by_periodic!(SYMMETRIC),
+        Viscosity::Laminar {
+            form: ViscosityForm::Seed,
+            ..
+        } => by_periodic!(SEED),
+        Viscosity::Artificial { alpha_c_h } if alpha_c_h > T::ZERO && pressure => {
+            if fluid.grid.is_periodic() {
+                go!(ARTIFICIAL, true, true, false)
+            } else {
+                go!(ARTIFICIAL, false, true, false)
+            }
+        }
+        Viscosity::Artificial { .. } => by_periodic!(NONE),
     }
 }
 
@@ -131,6 +178,8 @@ struct Constants<T: Real> {
     mass: T,
     gravity: T::V,
     visc_scale: T,
+    /// alpha c0 h of the artificial viscosity.
+    alpha_c_h: T,
     diffusion: Diffusion<T>,
 }
 
@@ -178,8 +227,7 @@ struct PairTerms<T: Real> {
 fn forces_impl<
     T: Real,
     K: Kernel,
-    const VISCOUS: bool,
-    const SYMMETRIC: bool,
+    const VISC: u8,
     const P: bool,
     const PRESSURE: bool,
     const CONT: bool,
@@ -203,8 +251,7 @@ fn forces_impl<
     fn pair_terms<
         T: Real,
         K: Kernel,
-        const VISCOUS: bool,
-        const SYMMETRIC: bool,
+        const VISC: u8,
         const PRESSURE: bool,
         const CONT: bool,
         const DIFFUSE: bool,
@@ -230,26 +277,32 @@ fn forces_impl<
         let r = r2.sqrt();
         let dw = kernel.dw_dr(r);
         let (rho_j, vij) = (j.rho, vi - j.v);
-        let dw_r = if VISCOUS {
-            if SYMMETRIC {
-                let d = T::from_f64(0.5) * (rho_i + rho_j) * (r2 + c.eps);
-                let inv = T::ONE / (r * d); // one division for both terms
-                let fv = vij * (c.visc_scale * r2 * dw * inv);
-                t.acc_i += fv;
-                t.acc_j -= fv;
-                dw * d * inv
-            } else {
-                let dw_r = dw / r;
-                let q = c.visc_scale * r2 * dw_r / (r2 + c.eps);
-                t.acc_i += vij * (q / rho_j);
-                t.acc_j -= vij * (q / rho_i);
-                dw_r
-            }
+        let dw_r = if VISC == SYMMETRIC {
+            let d = T::from_f64(0.5) * (rho_i + rho_j) * (r2 + c.eps);
+            let inv = T::ONE / (r * d); // one division for both terms
+            let fv = vij * (c.visc_scale * r2 * dw * inv);
+            t.acc_i += fv;
+            t.acc_j -= fv;
+            dw * d * inv
+        } else if VISC == SEED {
+            let dw_r = dw / r;
+            let q = c.visc_scale * r2 * dw_r / (r2 + c.eps);
+            t.acc_i += vij * (q / rho_j);
+            t.acc_j -= vij * (q / rho_i);
+            dw_r
         } else {
             dw / r
         };
         if PRESSURE {
             let mut ps = pr_i + j.pr;
+            if VISC == ARTIFICIAL {
+                // Monaghan (1992): Pi_ij = -alpha c0 h (v_ij . x_ij) / ((r^2 + 0.01 h^2)
+                // rho_ij) for approaching pairs, part of the pair's pressure term
+                let vx = vij.dot(xij);
+                if vx < T::ZERO {
+                    ps -= T::from_f64(2.0) * c.alpha_c_h * vx / ((r2 + c.eps) * (rho_i + rho_j));
+                }
+            }
             if let Some((z, n)) = wall.filter(|_| IMPEDANCE) {
                 // 2 (p* - (p_i + p_b) / 2) / (rho_i rho_b), u the speed into the wall
                 let u = (vi - j.v_real).dot(n);
@@ -281,8 +334,7 @@ fn forces_impl<
     fn walls<
         T: Real,
         K: Kernel,
-        const VISCOUS: bool,
-        const SYMMETRIC: bool,
+        const VISC: u8,
         const P: bool,
         const PRESSURE: bool,
         const CONT: bool,
@@ -321,16 +373,15 @@ fn forces_impl<
         macro_rules! sweep {
             ($imp:literal, $z:expr) => {
                 b.for_each_neighbor_of::<P>(i, xi, c.r2max, |k, xij, r2| {
-                    add(pair_terms::<
-                        T,
-                        K,
-                        VISCOUS,
-                        SYMMETRIC,
-                        PRESSURE,
-                        CONT,
-                        DIFFUSE,
-                        $imp,
-                    >(kernel, c, xij, r2, own, nb(k), $z))
+                    add(pair_terms::<T, K, VISC, PRESSURE, CONT, DIFFUSE, $imp>(
+                        kernel,
+                        c,
+                        xij,
+                        r2,
+                        own,
+                        nb(k),
+                        $z,
+                    ))
                 })
             };
         }
@@ -354,7 +405,7 @@ fn forces_impl<
                 v: fluid.v[j],
                 v_real: fluid.v[j],
             };
-            let t = pair_terms::<T, K, VISCOUS, SYMMETRIC, PRESSURE, CONT, CONT, false>(
+            let t = pair_terms::<T, K, VISC, PRESSURE, CONT, CONT, false>(
                 kernel, &c, xij, r2, own, nb, None,
             );
             a += t.acc_i;
@@ -389,11 +440,11 @@ fn forces_impl<
             // the walls' viscous term (no-slip walls only) and density diffusion (walls whose
             // density mirrors the fluid's) are chosen once per particle, not per pair
             let args = (kernel, &c, &b, i, xi, own);
-            let (wa, wd) = match (VISCOUS && b.viscous, CONT && b.mirrored) {
-                (true, true) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, true>(args),
-                (true, false) => walls::<T, K, true, SYMMETRIC, P, PRESSURE, CONT, false>(args),
-                (false, true) => walls::<T, K, false, SYMMETRIC, P, PRESSURE, CONT, true>(args),
-                (false, false) => walls::<T, K, false, SYMMETRIC, P, PRESSURE, CONT, false>(args),
+            let (wa, wd) = match (VISC != NONE && b.viscous, CONT && b.mirrored) {
+                (true, true) => walls::<T, K, VISC, P, PRESSURE, CONT, true>(args),
+                (true, false) => walls::<T, K, VISC, P, PRESSURE, CONT, false>(args),
+                (false, true) => walls::<T, K, NONE, P, PRESSURE, CONT, true>(args),
+                (false, false) => walls::<T, K, NONE, P, PRESSURE, CONT, false>(args),
             };
             a += wa;
             d += wd;

@@ -3,7 +3,7 @@
 //! without periodic axes and in a sparse grid; and their bitwise independence of the thread
 //! count.
 
-use super::{density, forces, Diffusion, ForceMode};
+use super::{density, forces, Diffusion, ForceMode, Viscosity};
 use crate::kernel::{CubicSpline, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::ViscosityForm;
@@ -128,7 +128,17 @@ fn run_forces(
     };
     let (mut acc, mut drho) = (vec![DVec2::ZERO; n], vec![0.0; n]);
     forces(
-        k, MASS, G, NU, form, mode, view, None, lists, &mut acc, &mut drho, used,
+        k,
+        MASS,
+        G,
+        Viscosity::Laminar { nu: NU, form },
+        mode,
+        view,
+        None,
+        lists,
+        &mut acc,
+        &mut drho,
+        used,
     );
     (acc, drho)
 }

@@ -1,7 +1,7 @@
 //! The Adami walls' acoustic contact pressure (particles.rs, `WallImpedance`) in the force pass:
 //! one fluid particle over a flat wall, the pass with the impedance against the pass without.
 
-use super::{forces, ForceMode};
+use super::{forces, ForceMode, Viscosity};
 use crate::kernel::{CubicSpline, SmoothingKernel};
 use crate::neighbors::CellGrid;
 use crate::params::ViscosityForm;
@@ -70,8 +70,7 @@ fn accel_in(
         &k,
         MASS,
         DVec2::ZERO,
-        0.0,
-        form,
+        Viscosity::Laminar { nu: 0.0, form },
         mode,
         fluid,
         b,

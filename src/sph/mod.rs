@@ -20,6 +20,6 @@ mod impedance_tests;
 
 pub use continuity::{advance_density, density_gradient, Diffusion};
 pub use density::density;
-pub use forces::{forces, ForceMode};
+pub use forces::{forces, ForceMode, Viscosity};
 pub use integrate::{integrate, Fault};
 pub use shifting::{concentration_gradient, Shifting};
