@@ -211,6 +211,25 @@ def test_the_drop_scene_falls_freely_until_it_meets_the_pool(solver, wall_model,
     assert w.positions[drop, 0].mean() == pytest.approx(x0, abs=1e-9)
 
 
+@pytest.mark.parametrize("wall_model", WALLS)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_the_drop_falls_freely_with_artificial_viscosity_or_is_refused(solver, wall_model):
+    """viscosity_model="artificial" in the drop scene: the same exact free fall (the term is
+    pairwise antisymmetric), or, with DFSPH, refused before the first step with the reason."""
+    kw = {"solver": solver, "wall_model": wall_model, "viscosity_model": "artificial"}
+    if solver == "dfsph":
+        with pytest.raises(scenes.SceneError, match="viscosity_model: artificial viscosity"):
+            _drop(**kw)
+        return
+    w, _ = _drop(**kw)
+    drop = w.positions[:, 1] > 10
+    y0, n, dt = w.positions[drop, 1].mean(), 2000, w.dt
+    w.step(n)
+    assert w.positions[drop, 1].mean() == pytest.approx(
+        y0 - 9.8 * dt * dt * n * (n + 1) / 2, abs=1e-9
+    )
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("wall_model", WALLS)
