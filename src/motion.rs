@@ -139,8 +139,23 @@ pub enum Motion {
 }
 
 impl Motion {
-    /// Checks the law's numbers; the error names `motion`.
+    /// Checks the law's numbers (finite, and a finite peak speed); the error names `motion`.
     pub fn validate(&self) -> Result<(), SphError> {
+        self.validate_numbers()?;
+        let peak = match self {
+            Motion::Rotate { turn, .. } => turn.peak(),
+            m => m.peak_speed(0.0),
+        };
+        if !peak.is_finite() {
+            return Err(SphError::invalid(
+                "motion",
+                format!("its peak speed (or angular velocity) is not finite: {peak}"),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_numbers(&self) -> Result<(), SphError> {
         let bad = |m: String| Err(SphError::invalid("motion", m));
         let finite = |xs: &[f64]| xs.iter().all(|x| x.is_finite());
         match self {

@@ -343,7 +343,9 @@ impl<T: Real> Walls<T> {
         self.append(points, &zero, &vec![moving; points.len()]);
         self.law[n0..].fill(k);
         self.anchor[n0..].copy_from_slice(anchors);
-        self.apply_laws(t, false);
+        // moving walls at once where their law puts them (to round-off where given): the
+        // state a checkpoint restores
+        self.apply_laws(t, true);
     }
 
     /// Whether any particle follows a motion law.
@@ -362,7 +364,7 @@ impl<T: Real> Walls<T> {
         )
     }
 
-    /// Whether the particle with insertion index `id` follows a law.
+    /// The first of the particles with insertion indices `ids` that follows a law.
     pub fn follows_law(&self, ids: &[usize]) -> Option<usize> {
         if self.laws.is_empty() {
             return None;

@@ -32,8 +32,9 @@ pub const RECOMMENDED: [f64; 3] = [0.4, 0.125, 0.25];
 /// The cap of an adaptive step derived from the scene ([`Params::dt_from_scene`](crate::params::Params::dt_from_scene)): the
 /// recommended acoustic limit 0.4 h / U at the scene's speed U, the step an incompressible
 /// solver's first step takes (its signal speed is the flow's, at least the free-fall speed).
-/// A compressible solver's acoustic limit 0.4 h / (c0 + U) is below it (c0 = 10 U: by 11x),
-/// so it binds only an incompressible solver, once the flow is slower than the scene's start.
+/// A compressible solver's acoustic limit 0.4 h / (c0 + U) is below it (with the derived
+/// c0 = 10 U: by 11x), so then it binds only an incompressible solver, once the flow is
+/// slower than the scene's start.
 /// None for U = 0 (no body acceleration and nothing moving).
 pub fn scene_dt(h: f64, scene_speed: f64) -> Option<f64> {
     (scene_speed > 0.0).then(|| RECOMMENDED[0] * h / scene_speed)

@@ -448,6 +448,13 @@ impl<T: Real, K: Kernel> World<T, K> {
         moving: bool,
     ) -> Result<Range<usize>, SphError> {
         motion.validate()?;
+        if matches!(motion, Motion::Rotate { .. }) && self.periods.iter().any(Option::is_some) {
+            return Err(SphError::invalid(
+                "motion",
+                "a rotation is not supported in a periodic world (a body across the seam has \
+                 no one centre to turn about); translations are",
+            ));
+        }
         if self.n_boundary() + positions.len() > MAX_PARTICLES {
             return Err(SphError::invalid(
                 "positions",
@@ -472,14 +479,20 @@ impl<T: Real, K: Kernel> World<T, K> {
             .iter()
             .map(|&p| wrap::<T>(local::<T>(p, origin), &periods))
             .collect();
-        // where the law puts them at its time 0 (a wall in place stays where it is)
-        let anchors: Vec<T::V> = if moving {
-            pts.iter()
-                .map(|&p| vec_from::<T>(local_law.anchor_of(vec_to::<T>(p), self.time)))
-                .collect()
-        } else {
-            pts.clone()
-        };
+        // where the law puts them at its time 0 (a wall in place stays where it is), from the
+        // positions as given: not wrapped, so that a checkpoint's anchors come back bitwise
+        let anchors: Vec<T::V> = positions
+            .iter()
+            .zip(&pts)
+            .map(|(&p, &wrapped)| {
+                let p = local::<T>(p, origin);
+                if moving {
+                    vec_from::<T>(local_law.anchor_of(vec_to::<T>(p), self.time))
+                } else {
+                    wrapped
+                }
+            })
+            .collect();
         self.walls
             .append_with_law(&pts, &anchors, local_law, moving, self.time);
         self.motions.push(motion);

@@ -362,12 +362,15 @@ def test_checkpoint_of_another_version_is_checked(tmp_path):
     w.step(30)
     path = w.save(tmp_path / "ck.npz")
     # a later version in a format this one cannot read: refused, naming both versions
-    newer = _with_meta(path, tmp_path / "newer.npz", version="9.9.9", format=2)
+    newer = _with_meta(path, tmp_path / "newer.npz", version="9.9.9", format=3)
     with pytest.raises(ValueError, match=re.escape(f"{newer}: written by sloshy 9.9.9 in "
-                       "checkpoint format 2; this sloshy " + sloshy.__version__)):  # fmt: skip
+                       "checkpoint format 3; this sloshy " + sloshy.__version__)):  # fmt: skip
         sloshy.SphWorld.load(newer)
-    # another version in a format this one reads: loaded, and it continues bitwise
-    older = sloshy.SphWorld.load(_with_meta(path, tmp_path / "older.npz", version="0.0.1"))
+    # another version in a format this one reads (format 1: before the motion laws, whose
+    # checkpoints hold the same state for a world without them): loaded, continues bitwise
+    older = sloshy.SphWorld.load(
+        _with_meta(path, tmp_path / "older.npz", version="0.0.1", format=1)
+    )
     same = sloshy.SphWorld.load(path)
     older.step(10)
     same.step(10)

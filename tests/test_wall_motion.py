@@ -225,3 +225,75 @@ def test_scene_files_write_laws_and_tables_from_files(tmp_path):
         )
         with pytest.raises(scenes.SceneError, match=match):
             scenes.load(tmp_path / "b.toml")
+
+
+def test_a_periodic_world_takes_translations_and_refuses_rotations(tmp_path):
+    """Periodic x: a shaken floor straddling the seam, added after the run has started and
+    saved at once, resumes bitwise; a rotation has no one centre across a seam: refused."""
+    w = sloshy.SphWorld(spacing=DX, gravity=(0.0, -9.81), periodic=(True, False),
+                        domain=(0, -1, 2, 3))  # fmt: skip
+    w.add_boundary(sloshy.sample_lattice((0.0, 0.0), (2.0, 0.3), DX))
+    w.add_fluid(sloshy.sample_lattice((0.0, 0.3), (2.0, 0.5), DX))
+    w.step(50)
+    t0 = w.time
+    # a plate across the seam at x = 2 (given partly outside the box: wrapped into it)
+    plate = np.column_stack([np.arange(1.55, 2.45, DX), np.full(9, 1.2)])
+    ids = w.add_boundary(plate, motion=SINE)
+    r = checkpoint.load(checkpoint.save(w, tmp_path / "c.npz"))
+    np.testing.assert_array_equal(r.boundary_positions, w.boundary_positions)
+    for world in (w, r):
+        world.step(100)
+    np.testing.assert_array_equal(r.boundary_positions, w.boundary_positions)
+    np.testing.assert_array_equal(r.positions, w.positions)
+    # the plate is where the law puts it, modulo the period
+    d = _sine(w.time)[0] - _sine(t0)[0]
+    want = plate + d
+    got = w.boundary_positions[ids]
+    off_x = (got[:, 0] - want[:, 0] + 1.0) % 2.0 - 1.0  # the x offset, modulo the period
+    np.testing.assert_allclose(off_x, 0.0, atol=1e-12)
+    np.testing.assert_allclose(got[:, 1], want[:, 1], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="motion: a rotation is not supported in a periodic"):
+        w.add_boundary([[1.0, 2.0]], motion=ROTATE)
+
+
+def test_walls_added_in_a_run_resume_bitwise_from_a_checkpoint_taken_at_once(tmp_path):
+    w = _tank(None, fluid=(0.5, 0.5))
+    w.step(37)
+    w.add_boundary(sloshy.sample_lattice((0.9, 0.8), (0.2, 0.3), DX), motion=ROTATE)
+    r = checkpoint.load(checkpoint.save(w, tmp_path / "c.npz"))
+    np.testing.assert_array_equal(r.boundary_positions, w.boundary_positions)
+    np.testing.assert_array_equal(r.boundary_velocities, w.boundary_velocities)
+    w.step(50)
+    r.step(50)
+    np.testing.assert_array_equal(r.boundary_positions, w.boundary_positions)
+    np.testing.assert_array_equal(r.positions, w.positions)
+
+
+@pytest.mark.parametrize(
+    ("motion", "match"),
+    [
+        ({"rotate": {"centre": (0, 0), "omega": None}}, "motion.rotate: missing omega"),
+        ({"sine": {"amplitude": (1, 0), "period": None}}, "motion.sine: missing period"),
+        ({"sine": {"amplitude": (1, 0), "period": 1e-320}}, "motion: its peak speed"),
+    ],
+)
+def test_missing_or_unbounded_numbers_are_refused(motion, match):
+    w = sloshy.SphWorld(spacing=DX)
+    with pytest.raises(ValueError, match=match):
+        w.add_boundary([[0.0, 0.0]], motion=motion)
+
+
+def test_a_motion_table_file_refuses_a_bad_row_instead_of_dropping_it(tmp_path):
+    for text, match in [
+        ("0, 0, 0\n0.l, 1, 0\n", r"piston.csv:2: not a number"),  # a typo in a row
+        ("O, 0, 0\n0.1, 1, 0\n", r"piston.csv:1: not a number"),  # in the first: not a header
+        ("t, vx, vy\ntime, u, v\n0, 0, 0\n", r"piston.csv:2: not a number"),  # two headers
+        ("t, vx\n0, 0\n1, 1\n", r"piston.csv:2: rows must be t, vx, vy"),
+    ]:
+        (tmp_path / "piston.csv").write_text(text)
+        (tmp_path / "s.toml").write_text(
+            "[world]\nspacing = 0.1\n[[wall]]\npoints = [[0, 0], [0, 1]]\nlayers = 1\n"
+            'motion = {file = "piston.csv"}\n'
+        )
+        with pytest.raises(scenes.SceneError, match=match):
+            scenes.load(tmp_path / "s.toml")

@@ -24,10 +24,12 @@ import numpy as np
 from ._core import SphWorld, __version__
 from .io import _atomic_write, damaged, load_npz
 
-#: The format this version writes.
-FORMAT = 1
-#: The formats this version reads (the state they hold means the same).
-COMPATIBLE = (1,)
+#: The format this version writes (2: the walls' motion laws and the viscosity model's
+#: parameters, which a reader of format 1 cannot take).
+FORMAT = 2
+#: The formats this version reads (the state they hold means the same; format 1 has no
+#: motion laws).
+COMPATIBLE = (1, 2)
 #: The arrays every checkpoint holds (besides "meta", its JSON header).
 _ARRAYS = ("positions", "velocities", "boundary_positions", "boundary_velocities",
            "boundary_moving")  # fmt: skip

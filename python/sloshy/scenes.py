@@ -728,25 +728,34 @@ def _motion(entry: dict[str, Any], base: Path) -> dict[str, Any]:
         path = Path(f) if Path(f).is_absolute() else base / f
         if not path.is_file():
             raise ValueError(f"file: {path}: no such file")
-        table = []
+        table: list[list[float]] = []
+        header = False
         for k, line in enumerate(path.read_text().splitlines(), 1):
             cells = [c.strip() for c in line.split("#", 1)[0].split(",")]
             if cells == [""]:
                 continue
-            try:
-                table.append([float(c) for c in cells])
-                if len(cells) != 3:
-                    raise ValueError(f"file: {path}:{k}: rows must be t, vx, vy")
-            except ValueError as e:
-                if str(e).startswith("file:"):
-                    raise
-                if table:  # (before the first row: a header)
-                    raise ValueError(f"file: {path}:{k}: not a number: {line.strip()!r}") from None
+            numbers = [_number(c) for c in cells]
+            if any(n is None for n in numbers):
+                # one header line before the rows, naming columns (none of its cells a number)
+                if table or header or any(n is not None for n in numbers):
+                    raise ValueError(f"file: {path}:{k}: not a number: {line.strip()!r}")
+                header = True
+                continue
+            if len(cells) != 3:
+                raise ValueError(f"file: {path}:{k}: rows must be t, vx, vy")
+            table.append([float(n) for n in numbers if n is not None])
         table = np.array(table, dtype=float)
         if table.ndim != 2 or table.shape[1] != 3:
             raise ValueError(f"file: {path}: rows must be t, vx, vy")
         return {"table": table.tolist()}
     return m
+
+
+def _number(cell: str) -> float | None:
+    try:
+        return float(cell)
+    except ValueError:
+        return None
 
 
 def _fluid_file(

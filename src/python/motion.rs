@@ -29,11 +29,7 @@ pub fn motion_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
             )?;
             Motion::Sine {
                 amplitude: [a[0], a[1]],
-                period: float_arg(
-                    "motion.sine.period",
-                    Some(&required(&d, "period", "sine")?),
-                    0.0,
-                )?,
+                period: number(&d, "period", "sine")?,
                 phase: float_arg("motion.sine.phase", d.get_item("phase")?.as_ref(), 0.0)?,
             }
         }
@@ -70,11 +66,7 @@ pub fn motion_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
                 )));
             }
             let turn = match laws[0] {
-                "omega" => Rate::Steady(float_arg(
-                    "motion.rotate.omega",
-                    d.get_item("omega")?.as_ref(),
-                    0.0,
-                )?),
+                "omega" => Rate::Steady(number(&d, "omega", "rotate")?),
                 "sine" => {
                     let s = table_of(
                         &required(&d, "sine", "rotate")?,
@@ -82,16 +74,8 @@ pub fn motion_arg(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
                         &["amplitude", "period", "phase"],
                     )?;
                     Rate::Sine {
-                        amplitude: float_arg(
-                            "motion.rotate.sine.amplitude",
-                            Some(&required(&s, "amplitude", "rotate.sine")?),
-                            0.0,
-                        )?,
-                        period: float_arg(
-                            "motion.rotate.sine.period",
-                            Some(&required(&s, "period", "rotate.sine")?),
-                            0.0,
-                        )?,
+                        amplitude: number(&s, "amplitude", "rotate.sine")?,
+                        period: number(&s, "period", "rotate.sine")?,
                         phase: float_arg(
                             "motion.rotate.sine.phase",
                             s.get_item("phase")?.as_ref(),
@@ -224,7 +208,17 @@ fn table_of<'py>(
 
 fn required<'py>(d: &Bound<'py, PyDict>, key: &str, form: &str) -> PyResult<Bound<'py, PyAny>> {
     d.get_item(key)?
+        .filter(|v| !v.is_none())
         .ok_or_else(|| PyValueError::new_err(format!("motion.{form}: missing {key}")))
+}
+
+/// A required real number `key` of `d` (None is not one).
+fn number(d: &Bound<'_, PyDict>, key: &str, form: &str) -> PyResult<f64> {
+    float_arg(
+        &format!("motion.{form}.{key}"),
+        Some(&required(d, key, form)?),
+        f64::NAN,
+    )
 }
 
 /// Rows of `width` numbers (an (N, width) array-like).
