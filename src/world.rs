@@ -413,13 +413,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             ));
         }
         self.check_points("velocity", velocities, false, false)?;
-        if self.n_boundary() + positions.len() > MAX_PARTICLES {
-            return Err(SphError::invalid(
-                "positions",
-                format!("a world holds at most {MAX_PARTICLES} boundary particles"),
-            ));
-        }
-        self.check_points("positions", positions, true, false)?;
+        self.check_new_walls(positions)?;
         let n0 = self.n_boundary();
         if !positions.is_empty() {
             let (periods, origin) = (self.periods, self.origin);
@@ -455,13 +449,7 @@ impl<T: Real, K: Kernel> World<T, K> {
                  no one centre to turn about); translations are",
             ));
         }
-        if self.n_boundary() + positions.len() > MAX_PARTICLES {
-            return Err(SphError::invalid(
-                "positions",
-                format!("a world holds at most {MAX_PARTICLES} boundary particles"),
-            ));
-        }
-        self.check_points("positions", positions, true, false)?;
+        self.check_new_walls(positions)?;
         let n0 = self.n_boundary();
         if positions.is_empty() {
             return Ok(n0..n0);
@@ -500,6 +488,18 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.changed();
         self.derive_from_scene();
         Ok(n0..self.n_boundary())
+    }
+
+    /// Checks the positions of new wall particles: within the particle limit and valid
+    /// positions (walls need not lie in the domain).
+    fn check_new_walls(&self, positions: &[[f64; 2]]) -> Result<(), SphError> {
+        if self.n_boundary() + positions.len() > MAX_PARTICLES {
+            return Err(SphError::invalid(
+                "positions",
+                format!("a world holds at most {MAX_PARTICLES} boundary particles"),
+            ));
+        }
+        self.check_points("positions", positions, true, false)
     }
 
     /// The motion laws of the walls (as given), each wall particle's law (an index into them,
