@@ -1302,13 +1302,20 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.params.dt = dt;
         self.dt = t;
         self.dt_now = dt;
+        self.recheck_time_step();
+        Ok(())
+    }
+
+    /// After a change of the time step or what bounds it, the pre-flight checks due: all of
+    /// them before the first step, the time-step checks only in a run in progress (the
+    /// placement checks are for a scene's start).
+    fn recheck_time_step(&mut self) {
         let due = if self.steps > 0 {
             Due::TimeStep
         } else {
             Due::All
         };
         self.due = self.due.max(due);
-        Ok(())
     }
 
     /// Changes gravity on a live world (a tilting tank: one call per frame). Validated as the
@@ -1363,12 +1370,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         // (Adami walls' extrapolated pressure reads gravity: nothing computed before stays)
         self.fresh = false;
         self.derive_from_scene();
-        let due = if self.steps > 0 {
-            Due::TimeStep
-        } else {
-            Due::All
-        };
-        self.due = self.due.max(due);
+        self.recheck_time_step();
         Ok(())
     }
 

@@ -173,16 +173,22 @@ def test_bad_laws_are_refused_naming_the_argument(kw, error, match):
 
 
 def test_threads_split_and_agree_bitwise():
-    """A shaken tank large enough that the force pass splits across threads (checked) gives
-    the same bits on 1, 2 and 3 threads."""
+    """A shaken tank large enough that the force pass splits across threads (checked: more
+    than one worker computed some step's force pass) gives the same bits on 1, 2 and 3
+    threads."""
     runs = []
     for threads in (1, 2, 3):
         w = sloshy.SphWorld(spacing=0.01, gravity=(0.0, -9.81), threads=threads, dt=1e-4,
                             domain=(-1, -1, 3, 3))  # fmt: skip
         w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.0), 0.01, 3), motion=SINE)
         w.add_fluid(sloshy.sample_lattice((0.03, 0.03), (1.94, 0.4), 0.01))
-        w.step(20)
-        assert threads == 1 or w.force_pass_threads > 1
+        workers = []
+        for _ in range(20):
+            w.step()
+            workers.append(w.force_pass_threads)
+        # how many workers take pieces of a step is up to work stealing: some step must
+        # have been split (as tests/test_properties.py checks it)
+        assert max(workers) == 1 if threads == 1 else max(workers) >= 2, workers
         runs.append((w.positions, w.velocities, w.boundary_positions))
     for other in runs[1:]:
         for a, b in zip(runs[0], other, strict=True):
