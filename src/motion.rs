@@ -51,17 +51,7 @@ impl Rate {
                 period,
                 phase,
             } => amplitude * (TAU / period) * (TAU * t / period + phase).cos(),
-            Rate::Table { times, rates } => {
-                let k = times.partition_point(|&tk| tk <= t);
-                if k == 0 {
-                    rates[0]
-                } else if k == times.len() {
-                    rates[k - 1]
-                } else {
-                    let s = (t - times[k - 1]) / (times[k] - times[k - 1]);
-                    rates[k - 1] + s * (rates[k] - rates[k - 1])
-                }
-            }
+            Rate::Table { times, rates } => Column::new(times, rates).rate(t),
         }
     }
 
@@ -74,26 +64,8 @@ impl Rate {
                 period,
                 phase,
             } => amplitude * ((TAU * t / period + phase).sin() - phase.sin()),
-            Rate::Table { .. } => self.integral_to(t) - self.integral_to(0.0),
+            Rate::Table { times, rates } => Column::new(times, rates).offset(t),
         }
-    }
-
-    /// The integral of a table's rate from its first time to `t` (held values outside).
-    fn integral_to(&self, t: f64) -> f64 {
-        let Rate::Table { times, rates } = self else {
-            return 0.0;
-        };
-        if t <= times[0] {
-            return rates[0] * (t - times[0]);
-        }
-        let mut sum = 0.0;
-        for k in 1..times.len() {
-            if t <= times[k] {
-                return sum + 0.5 * (t - times[k - 1]) * (rates[k - 1] + self.rate(t));
-            }
-            sum += 0.5 * (times[k] - times[k - 1]) * (rates[k - 1] + rates[k]);
-        }
-        sum + rates[rates.len() - 1] * (t - times[times.len() - 1])
     }
 
     /// The largest |rate| the law ever takes.
@@ -105,6 +77,81 @@ impl Rate {
             } => amplitude.abs() * TAU / period,
             Rate::Table { rates, .. } => rates.iter().fold(0.0, |m, r| m.max(r.abs())),
         }
+    }
+}
+
+/// A piecewise-linear rate through points (t_k, r_k), held at the end values outside, read
+/// in place: from a [`Rate::Table`]'s two vectors, or from one column of a
+/// [`Motion::Table`]'s rows (no copy per step).
+#[derive(Clone, Copy)]
+enum Column<'a> {
+    Split { times: &'a [f64], rates: &'a [f64] },
+    Rows { rows: &'a [[f64; 3]], c: usize },
+}
+
+impl<'a> Column<'a> {
+    fn new(times: &'a [f64], rates: &'a [f64]) -> Self {
+        Column::Split { times, rates }
+    }
+
+    fn rows(rows: &'a [[f64; 3]], c: usize) -> Self {
+        Column::Rows { rows, c }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Column::Split { times, .. } => times.len(),
+            Column::Rows { rows, .. } => rows.len(),
+        }
+    }
+
+    fn t(&self, k: usize) -> f64 {
+        match self {
+            Column::Split { times, .. } => times[k],
+            Column::Rows { rows, .. } => rows[k][0],
+        }
+    }
+
+    fn r(&self, k: usize) -> f64 {
+        match self {
+            Column::Split { rates, .. } => rates[k],
+            Column::Rows { rows, c } => rows[k][*c],
+        }
+    }
+
+    /// The rate at `t`.
+    fn rate(&self, t: f64) -> f64 {
+        let n = self.len();
+        let k = (0..n).take_while(|&k| self.t(k) <= t).count();
+        if k == 0 {
+            self.r(0)
+        } else if k == n {
+            self.r(k - 1)
+        } else {
+            let s = (t - self.t(k - 1)) / (self.t(k) - self.t(k - 1));
+            self.r(k - 1) + s * (self.r(k) - self.r(k - 1))
+        }
+    }
+
+    /// The rate's integral from t = 0 to `t`.
+    fn offset(&self, t: f64) -> f64 {
+        self.integral_to(t) - self.integral_to(0.0)
+    }
+
+    /// The rate's integral from the first time to `t` (held values outside).
+    fn integral_to(&self, t: f64) -> f64 {
+        let n = self.len();
+        if t <= self.t(0) {
+            return self.r(0) * (t - self.t(0));
+        }
+        let mut sum = 0.0;
+        for k in 1..n {
+            if t <= self.t(k) {
+                return sum + 0.5 * (t - self.t(k - 1)) * (self.r(k - 1) + self.rate(t));
+            }
+            sum += 0.5 * (self.t(k) - self.t(k - 1)) * (self.r(k - 1) + self.r(k));
+        }
+        sum + self.r(n - 1) * (t - self.t(n - 1))
     }
 }
 
@@ -230,12 +277,8 @@ impl Motion {
                 Some(([x.offset(t), y.offset(t)], [x.rate(t), y.rate(t)]))
             }
             Motion::Table { rows } => {
-                let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
-                let axis = |c: usize| Rate::Table {
-                    times: times.clone(),
-                    rates: rows.iter().map(|r| r[c]).collect(),
-                };
-                let (x, y) = (axis(1), axis(2));
+                // each axis read from the rows in place (no copy per step)
+                let (x, y) = (Column::rows(rows, 1), Column::rows(rows, 2));
                 Some(([x.offset(t), y.offset(t)], [x.rate(t), y.rate(t)]))
             }
             Motion::Rotate { .. } => None,

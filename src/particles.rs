@@ -215,6 +215,8 @@ pub struct Walls<T: Real> {
     law: Vec<u32>,
     /// Each particle's position at its law's time 0 (for particles with a law).
     anchor: Vec<T::V>,
+    /// The laws' states at the time they were last applied (scratch).
+    frames: Vec<crate::motion::Frame>,
     /// The velocity the viscous term sees (the prescribed one, or the Adami no-slip one).
     pub v_visc: Vec<T::V>,
     /// The velocity the particle moves with: the prescribed one if it moves, else zero (a lid
@@ -271,6 +273,7 @@ impl<T: Real> Walls<T> {
             laws: Vec::new(),
             law: Vec::new(),
             anchor: Vec::new(),
+            frames: Vec::new(),
             v_visc: Vec::new(),
             v_motion: Vec::new(),
             grid,
@@ -397,7 +400,10 @@ impl<T: Real> Walls<T> {
         if self.laws.is_empty() {
             return;
         }
-        let frames: Vec<_> = self.laws.iter().map(|l| l.frame(t)).collect();
+        // each law's state at t, in a buffer kept between steps
+        let mut frames = std::mem::take(&mut self.frames);
+        frames.clear();
+        frames.extend(self.laws.iter().map(|l| l.frame(t)));
         let periods = self.periods;
         for slot in 0..self.x.len() {
             let k = self.law[slot];
@@ -418,6 +424,7 @@ impl<T: Real> Walls<T> {
             };
             self.velocity[slot] = crate::real::vec_from::<T>(v);
         }
+        self.frames = frames;
     }
 
     /// Whether each particle moves, in insertion order.
@@ -516,10 +523,21 @@ impl<T: Real> Walls<T> {
     }
 
     /// Moves the moving particles by dt times their velocity (wrapped along periodic axes),
-    /// and those that follow a law to its state at `t` (the time after the step); false (and
-    /// nothing done) without moving particles or laws. The caller re-sorts after a move.
+    /// and those that follow a law to its state at `t` (the time after the step); true when
+    /// some particle moved, which the caller then re-sorts. Walls in place that follow a law
+    /// only take its new velocity (the viscous term's too): nothing to re-sort.
     pub fn advance(&mut self, dt: T, t: f64) -> bool {
-        if self.n_moving == 0 && self.laws.is_empty() {
+        if self.n_moving == 0 {
+            if !self.laws.is_empty() {
+                self.apply_laws(t, true);
+                // as reset_to_static would set them (the wall model's no-slip velocity, where
+                // it has one, is extrapolated from these in its pressure phase)
+                for (slot, &k) in self.law.iter().enumerate() {
+                    if k != NO_LAW {
+                        self.v_visc[slot] = self.velocity[slot];
+                    }
+                }
+            }
             return false;
         }
         let periods = self.periods;
