@@ -19,7 +19,8 @@ pub enum SphError {
         step: u64,
         /// Simulated time at the start of that step.
         time: f64,
-        /// Insertion index of the first (lowest-index) fluid particle at fault.
+        /// Stable id of the first (lowest-id) fluid particle at fault (its insertion index
+        /// while no particle has been removed).
         particle: usize,
         /// What was wrong with it.
         reason: &'static str,

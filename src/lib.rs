@@ -16,6 +16,7 @@ pub mod error;
 pub mod kernel;
 pub mod motion;
 pub mod neighbors;
+pub mod open;
 pub mod params;
 pub mod particles;
 pub mod preflight;

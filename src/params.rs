@@ -118,6 +118,18 @@ choice! {
 }
 
 choice! {
+    /// What happens to a fluid particle that leaves the domain (along a non-periodic axis).
+    Outside, "outside" {
+        /// The step fails with a DivergenceError naming it (the world keeps its state).
+        #[default]
+        Error = "error",
+        /// It is removed at the end of the step (counted with the outlets' removals), an
+        /// open domain: fluid may pour out of it.
+        Remove = "remove",
+    }
+}
+
+choice! {
     /// How the time step is chosen.
     TimeStep, "time_step" {
         /// The given dt, every step (the seed).
@@ -411,6 +423,8 @@ pub struct Params {
     pub preflight: PreflightMode,
     /// How the particle mass follows from the spacing.
     pub particle_mass: ParticleMass,
+    /// What happens to fluid that leaves the domain.
+    pub outside: Outside,
 }
 
 impl Default for Params {
@@ -451,6 +465,7 @@ impl Default for Params {
             max_iterations: 100,
             preflight: PreflightMode::Warn,
             particle_mass: ParticleMass::Lattice,
+            outside: Outside::Error,
         }
     }
 }
@@ -546,6 +561,14 @@ impl Params {
                     format!("must be finite (xmin, ymin, xmax, ymax) with xmin < xmax and ymin < ymax, got {lo:?}, {hi:?}"),
                 ));
             }
+        }
+        if self.outside == Outside::Remove && self.domain.is_none() {
+            return Err(SphError::invalid(
+                "outside",
+                "\"remove\" needs a domain, which fluid leaving it leaves; give domain=(xmin, \
+                 ymin, xmax, ymax), or keep outside=\"error\" (fluid in a world without a \
+                 domain never leaves it)",
+            ));
         }
         for axis in 0..2 {
             if !self.periodic[axis] {
@@ -718,6 +741,7 @@ mod tests {
         round_trip::<Solver>();
         round_trip::<WallModel>();
         round_trip::<WallSlip>();
+        round_trip::<Outside>();
         round_trip::<TimeStep>();
         round_trip::<ViscosityForm>();
         round_trip::<ViscosityModel>();

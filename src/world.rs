@@ -11,8 +11,9 @@ use crate::error::SphError;
 use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
 use crate::motion::Motion;
 use crate::neighbors::{CellGrid, NeighborLists};
+use crate::open::{retain_flagged, Emitter, Ids, Outlet, Row};
 use crate::params::{
-    positive, scene_sound_speed, scene_speed, Choice, DtSource, Params, ParticleMass,
+    positive, scene_sound_speed, scene_speed, Choice, DtSource, Outside, Params, ParticleMass,
     PreflightMode, SoundSpeedRule, SoundSpeedSource, TimeStep, WallModel, WallSlip,
 };
 use crate::particles::{to_insertion_order, Fluid, Walls, MAX_PARTICLES, MIN_LEN};
@@ -91,6 +92,13 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     /// Round-off lost from `time` so far (Kahan summation), so that 2000 steps of 5e-4 are
     /// t = 1 and not 0.9999999999999453.
     time_carry: f64,
+    /// The fluid particles' stable ids (by insertion rank) and the counts of particles removed
+    /// and emitted.
+    ids: Ids,
+    /// Emitting lines (open inflow).
+    emitters: Vec<Emitter>,
+    /// Boxes that remove the fluid entering them (open outflow).
+    outlets: Vec<Outlet>,
 }
 
 /// The Verlet neighbour lists and what they were built from: the grid (cells of the support
@@ -267,6 +275,9 @@ impl<T: Real, K: Kernel> World<T, K> {
             steps: 0,
             time: 0.0,
             time_carry: 0.0,
+            ids: Ids::default(),
+            emitters: Vec::new(),
+            outlets: Vec::new(),
             params,
         })
     }
@@ -344,33 +355,44 @@ impl<T: Real, K: Kernel> World<T, K> {
         if let Some(v) = velocities {
             self.check_points("velocities", v, false, false)?;
         }
+        let (periods, origin) = (self.periods, self.origin);
+        let x = positions
+            .iter()
+            .map(|&p| wrap::<T>(local::<T>(p, origin), &periods));
+        let r = match velocities {
+            Some(v) => self.push_fluid(x, v.iter().map(|&p| vec_from::<T>(p))),
+            None => self.push_fluid(x, std::iter::repeat(T::V::ZERO)),
+        };
+        self.changed();
+        self.derive_from_scene();
+        Ok(r)
+    }
+
+    /// Appends fluid particles at local positions `x` with velocities `v` (the first as many
+    /// as `x` has), all checked, with the next ids; returns their ranks.
+    fn push_fluid(
+        &mut self,
+        x: impl ExactSizeIterator<Item = T::V>,
+        v: impl Iterator<Item = T::V>,
+    ) -> Range<usize> {
         let n0 = self.n_fluid();
-        let n = n0 + positions.len();
+        let n = n0 + x.len();
         let rho_new = self
             .method
             .get_ref::<K>()
             .initial_density(self.lattice_density)
             .unwrap_or(T::ZERO);
-        let (periods, origin) = (self.periods, self.origin);
         let f = &mut self.fluid;
-        f.x.extend(
-            positions
-                .iter()
-                .map(|&p| wrap::<T>(local::<T>(p, origin), &periods)),
-        );
-        match velocities {
-            Some(v) => f.v.extend(v.iter().map(|&p| vec_from::<T>(p))),
-            None => f.v.resize(n, T::V::ZERO),
-        }
+        f.x.extend(x);
+        f.v.extend(v.take(n - n0));
         f.id.extend(n0 as u32..n as u32);
+        self.ids.push(n - n0);
         self.walls.fit_grid(n);
         // a density that is state starts where the method says; a summed one is recomputed
         f.rho.resize(n, rho_new);
         f.pr.resize(n, T::ZERO);
         self.acc.resize(n, T::V::ZERO);
-        self.changed();
-        self.derive_from_scene();
-        Ok(n0..n)
+        n0..n
     }
 
     /// Adds wall particles at rest at `positions`. Returns their insertion indices. On error
@@ -609,8 +631,15 @@ impl<T: Real, K: Kernel> World<T, K> {
         let (height, speed) = if pending {
             (self.params.h, 0.0)
         } else {
+            // fluid an emitter feeds in may fall as far as the walls reach
+            let extent = if self.emitters.is_empty() {
+                timestep::extent_along::<T>(a, &self.fluid.x)
+            } else {
+                let all: Vec<T::V> = self.fluid.x.iter().chain(&self.walls.x).copied().collect();
+                timestep::extent_along::<T>(a, &all)
+            };
             (
-                timestep::extent_along::<T>(a, &self.fluid.x) + self.params.resolved_spacing(),
+                extent + self.params.resolved_spacing(),
                 timestep::max_norm::<T>(&self.fluid.v)
                     .max(timestep::max_norm::<T>(&self.walls.velocity))
                     .max(self.walls.peak_law_speed()),
@@ -674,7 +703,299 @@ impl<T: Real, K: Kernel> World<T, K> {
             self.choose_dt(cap)?;
         }
         self.solve_pressure(); // implicit solvers only
-        self.integrate() // 7: symplectic Euler, committed only if valid
+        self.integrate()?; // 7: symplectic Euler, committed only if valid
+        self.open_boundaries(); // outlets remove, emitters emit
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------- open boundaries
+
+    /// Adds an emitter (see [`crate::open`]): a line from `start` to `end` that emits a row of
+    /// fluid particles moving at `velocity`, `spacing` apart (None: the world's spacing), now
+    /// and each time the last row has moved one spacing on across the line. Returns its
+    /// index. On error nothing changes.
+    pub fn add_emitter(
+        &mut self,
+        start: [f64; 2],
+        end: [f64; 2],
+        velocity: [f64; 2],
+        spacing: Option<f64>,
+    ) -> Result<usize, SphError> {
+        if self.periods.iter().any(Option::is_some) {
+            return Err(SphError::invalid(
+                "start",
+                "an emitter needs a world without periodic axes (the fluid it feeds in would \
+                 come round the seam onto its own rows); use outlets and a domain instead",
+            ));
+        }
+        if self.params.solver == crate::params::Solver::Dfsph {
+            // measured: a channel fed by an emitter threw a particle out at 5.5 m/s (dx = 0.1,
+            // U = 1 m/s) within 2.7 s
+            return Err(SphError::invalid(
+                "solver",
+                "dfsph cannot take an emitter: its pressure solve moves every fluid particle \
+                 to remove the compression, and the emitter's buffer rows, which keep their \
+                 velocity, do not move, so the solve pushes the fluid beside them ever harder; \
+                 use solver=\"wcsph\" or \"delta_sph\"",
+            ));
+        }
+        let e = Emitter::new(
+            start,
+            end,
+            velocity,
+            spacing.unwrap_or(self.params.resolved_spacing()),
+            self.support_radius(),
+        )?;
+        self.check_points("start", &[start], true, true)?;
+        self.check_points("end", &[end], true, true)?;
+        self.check_points("velocity", &[velocity], false, false)?;
+        if self.n_fluid() + e.points().len() > MAX_PARTICLES {
+            return Err(SphError::invalid(
+                "start",
+                format!("a world holds at most {MAX_PARTICLES} fluid particles"),
+            ));
+        }
+        self.emitters.push(e);
+        let k = self.emitters.len() - 1;
+        self.emit_rows(k);
+        self.changed();
+        self.derive_from_scene();
+        Ok(k)
+    }
+
+    /// Adds an outlet: fluid particles inside the box `lower`..`upper` at the end of a step are
+    /// removed. Returns its index. On error nothing changes.
+    pub fn add_outlet(&mut self, lower: [f64; 2], upper: [f64; 2]) -> Result<usize, SphError> {
+        let o = Outlet::new(lower, upper)?;
+        self.check_points("lower", &[lower], true, false)?;
+        self.check_points("upper", &[upper], true, false)?;
+        self.outlets.push(o);
+        Ok(self.outlets.len() - 1)
+    }
+
+    /// The emitters, with the ids of each one's last row.
+    pub fn emitters(&self) -> &[Emitter] {
+        &self.emitters
+    }
+
+    /// The outlets, with what each has removed.
+    pub fn outlets(&self) -> &[Outlet] {
+        &self.outlets
+    }
+
+    /// The live fluid particles' stable ids, in the order of every fluid array (ascending).
+    pub fn fluid_ids(&self) -> &[u64] {
+        self.ids.as_slice()
+    }
+
+    /// Fluid particles removed so far (by outlets and, with `outside = "remove"`, the
+    /// domain).
+    pub fn removed(&self) -> u64 {
+        self.ids.removed
+    }
+
+    /// Fluid particles emitted so far.
+    pub fn emitted(&self) -> u64 {
+        self.ids.emitted
+    }
+
+    /// The id the next fluid particle gets.
+    pub fn next_id(&self) -> u64 {
+        self.ids.next()
+    }
+
+    /// Restores the open boundaries' state of a checkpoint: the live particles' ids (one per
+    /// fluid particle, ascending, below `next_id`), the counts, the emitters (with their last
+    /// rows) and the outlets (with their counts), on a world that has none yet. On error
+    /// nothing changes.
+    pub fn restore_open(
+        &mut self,
+        ids: &[u64],
+        next_id: u64,
+        removed: u64,
+        emitted: u64,
+        emitters: Vec<Emitter>,
+        outlets: Vec<Outlet>,
+    ) -> Result<(), SphError> {
+        if !(self.emitters.is_empty() && self.outlets.is_empty()) {
+            return Err(SphError::invalid(
+                "state",
+                "open boundaries are restored on a world without emitters and outlets",
+            ));
+        }
+        if !emitters.is_empty() && self.periods.iter().any(Option::is_some) {
+            return Err(SphError::invalid(
+                "state",
+                "an emitter needs a world without periodic axes",
+            ));
+        }
+        let mut emitters = emitters;
+        for e in &mut emitters {
+            e.depth = self.support_radius();
+            Emitter::new(e.start, e.end, e.velocity, e.spacing, e.depth)?;
+            for r in &e.rows {
+                if r.ids.start > r.ids.end || r.ids.end > next_id || !r.across.is_finite() {
+                    return Err(SphError::invalid(
+                        "state",
+                        format!(
+                            "an emitter's row {:?} is not below next_id {next_id} or its \
+                             position across the line {} is not finite",
+                            r.ids, r.across
+                        ),
+                    ));
+                }
+            }
+        }
+        for o in &outlets {
+            Outlet::new(o.lower, o.upper)?;
+        }
+        let mut restored = self.ids.clone();
+        restored.restore(ids, next_id, removed, emitted, self.n_fluid())?;
+        self.ids = restored;
+        self.emitters = emitters;
+        self.outlets = outlets;
+        Ok(())
+    }
+
+    /// At the end of a step: the outlets (and, with `outside = "remove"`, the domain) remove
+    /// the fluid in them, then each emitter emits the rows due. Nothing without them.
+    fn open_boundaries(&mut self) {
+        if !self.emitters.is_empty() {
+            self.hold_buffers();
+        }
+        if !self.outlets.is_empty() || self.params.outside == Outside::Remove {
+            self.drain();
+        }
+        for k in 0..self.emitters.len() {
+            self.emit_rows(k);
+        }
+    }
+
+    /// Removes the fluid particles inside an outlet (or, with `outside = "remove"`, outside
+    /// the domain along its non-periodic axes), counting them by outlet.
+    fn drain(&mut self) {
+        let boxes: Vec<Aabb<T>> = self
+            .outlets
+            .iter()
+            .map(|o| Aabb::new(self.local(o.lower), self.local(o.upper)))
+            .collect();
+        let domain = self
+            .domain
+            .filter(|_| self.params.outside == Outside::Remove)
+            .map(|d| unbounded_along(d, &self.periods));
+        let nb = boxes.len() as u32;
+        // the outlet that takes a particle (nb: outside the domain), None to keep it
+        let taker = |p: T::V| -> Option<u32> {
+            match boxes.iter().position(|b| b.contains(p)) {
+                Some(k) => Some(k as u32),
+                None => domain.is_some_and(|d| !d.contains(p)).then_some(nb),
+            }
+        };
+        let x = &self.fluid.x;
+        if !x
+            .par_iter()
+            .with_min_len(4 * MIN_LEN)
+            .any(|&p| taker(p).is_some())
+        {
+            return;
+        }
+        let taken: Vec<Option<u32>> = x
+            .par_iter()
+            .with_min_len(4 * MIN_LEN)
+            .map(|&p| taker(p))
+            .collect();
+        let n = x.len();
+        let mut dead = vec![false; n];
+        for (slot, t) in taken.iter().enumerate() {
+            if let Some(k) = *t {
+                dead[self.fluid.id[slot] as usize] = true;
+                if k < nb {
+                    self.outlets[k as usize].removed += 1;
+                }
+            }
+        }
+        let keep: Vec<bool> = taken.iter().map(Option::is_none).collect();
+        let new_rank = self.ids.remove(&dead);
+        let f = &mut self.fluid;
+        retain_flagged(&mut f.x, &keep);
+        retain_flagged(&mut f.v, &keep);
+        retain_flagged(&mut f.rho, &keep);
+        retain_flagged(&mut f.pr, &keep);
+        retain_flagged(&mut f.id, &keep);
+        for r in f.id.iter_mut() {
+            *r = new_rank[*r as usize];
+        }
+        self.acc.truncate(f.x.len());
+        self.particles_came_and_went();
+    }
+
+    /// The emitters' buffer rows moved over the step at their emitter's velocity, whatever
+    /// force they felt: from where they were before the step (the integration's previous
+    /// positions, still in `next_x`), with that velocity; rows one depth past the line are let
+    /// go as free fluid.
+    fn hold_buffers(&mut self) {
+        let dt = self.dt_now;
+        let mut held: Vec<(Range<usize>, T::V)> = Vec::new();
+        for e in &mut self.emitters {
+            let v = vec_from::<T>(e.velocity);
+            held.extend(e.rows.iter().map(|r| (self.ids.ranks(&r.ids), v)));
+            e.advance(dt);
+        }
+        let Some(lowest) = held.iter().map(|(r, _)| r.start).min() else {
+            return;
+        };
+        let dt = self.dt;
+        let f = &mut self.fluid;
+        for (slot, &rank) in f.id.iter().enumerate() {
+            let rank = rank as usize;
+            if rank < lowest {
+                continue;
+            }
+            if let Some((_, v)) = held.iter().find(|(r, _)| r.contains(&rank)) {
+                f.x[slot] = self.next_x[slot] + *v * dt;
+                f.v[slot] = *v;
+            }
+        }
+    }
+
+    /// Emits the rows emitter `k` has due (see [`Emitter::offsets`]).
+    fn emit_rows(&mut self, k: usize) {
+        let e = &self.emitters[k];
+        let offsets = e.offsets();
+        let points = e.points();
+        let total = offsets.len() * points.len();
+        if total == 0 || self.n_fluid() + total > MAX_PARTICLES {
+            return;
+        }
+        let (normal, v) = (e.normal(), vec_from::<T>(e.velocity));
+        let origin = self.origin;
+        let x: Vec<T::V> = offsets
+            .iter()
+            .flat_map(|&d| {
+                points
+                    .iter()
+                    .map(move |p| local::<T>([p[0] + d * normal[0], p[1] + d * normal[1]], origin))
+            })
+            .collect();
+        let mut first = self.ids.next();
+        for &d in &offsets {
+            let ids = first..first + points.len() as u64;
+            first = ids.end;
+            self.emitters[k].rows.push(Row { ids, across: d });
+        }
+        self.push_fluid(x.into_iter(), std::iter::repeat(v));
+        self.ids.emitted += total as u64;
+        self.particles_came_and_went();
+    }
+
+    /// Particles were removed or emitted: the neighbours, densities and pressures are stale
+    /// (the pre-flight checks are not due: the emitted rows are the emitter's, checked when it
+    /// was added).
+    fn particles_came_and_went(&mut self) {
+        self.fresh = false;
+        self.verlet.built = false;
+        self.verlet.restored = false;
+        self.walls.drop_fluid_lists();
     }
 
     /// Advances `n` steps, stopping at the first error.
@@ -904,7 +1225,21 @@ impl<T: Real, K: Kernel> World<T, K> {
             &self.fluid.id,
             self.steps,
             self.time,
-        )?;
+        )
+        .map_err(|e| match e {
+            SphError::Divergence {
+                step,
+                time,
+                particle,
+                reason,
+            } => SphError::Divergence {
+                step,
+                time,
+                particle: self.ids.id(particle as u32) as usize,
+                reason,
+            },
+            other => other,
+        })?;
         self.dt_now = dt;
         self.dt = T::from_f64(dt);
         Ok(())
@@ -921,8 +1256,12 @@ impl<T: Real, K: Kernel> World<T, K> {
         let n = self.fluid.len();
         self.next_x.resize(n, T::V::ZERO);
         self.next_v.resize(n, T::V::ZERO);
-        // the domain bounds the fluid along the non-periodic axes only
-        let domain = self.domain.map(|d| unbounded_along(d, &self.periods));
+        // the domain bounds the fluid along the non-periodic axes only (where it is open,
+        // the fluid leaving it is removed at the end of the step)
+        let domain = self
+            .domain
+            .filter(|_| self.params.outside == Outside::Error)
+            .map(|d| unbounded_along(d, &self.periods));
         let h = self.params.h;
         let shift_scale = (self.params.particle_shifting > 0.0).then(|| {
             (
@@ -983,12 +1322,13 @@ impl<T: Real, K: Kernel> World<T, K> {
         Ok(())
     }
 
-    /// The blow-up of this step at fluid particle `particle` (insertion index).
+    /// The blow-up of this step at fluid particle `particle` (insertion rank), named by its
+    /// stable id.
     fn divergence(&self, particle: u32, reason: &'static str) -> SphError {
         SphError::Divergence {
             step: self.steps + 1,
             time: self.time,
-            particle: particle as usize,
+            particle: self.ids.id(particle) as usize,
             reason,
         }
     }

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 /// above its own.
 const LAYERS: &[&[&str]] = &[
     &["real", "error", "testutil"],
-    &["aabb", "motion"],
+    &["aabb", "motion", "open"],
     &["kernel"],
     &["neighbors"],
     &["particles"],

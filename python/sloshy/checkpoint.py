@@ -25,11 +25,12 @@ from ._core import SphWorld, __version__
 from .io import _atomic_write, damaged, load_npz
 
 #: The format this version writes (2: the walls' motion laws and the viscosity model's
-#: parameters, which a reader of format 1 cannot take).
-FORMAT = 2
+#: parameters, which a reader of format 1 cannot take; 3: the open boundaries, the fluid's
+#: stable ids and the `outside` parameter).
+FORMAT = 3
 #: The formats this version reads (the state they hold means the same; format 1 has no
-#: motion laws).
-COMPATIBLE = (1, 2)
+#: motion laws, formats 1 and 2 no open boundaries: their fluid ids are 0, 1, ...).
+COMPATIBLE = (1, 2, 3)
 #: The arrays every checkpoint holds (besides "meta", its JSON header).
 _ARRAYS = ("positions", "velocities", "boundary_positions", "boundary_velocities",
            "boundary_moving")  # fmt: skip
@@ -42,6 +43,8 @@ _SOLVER_PREFIX = "solver."
 _NEIGHBORS = "neighbors.build"
 # the walls' motion laws (world.boundary_motions()), with any
 _MOTIONS, _MOTION_LAW, _MOTION_ANCHORS = "motions", "boundary.law", "boundary.anchors"
+# the open boundaries (world.open_state()): the ids as an array, the rest in the header
+_IDS, _OPEN = "fluid_ids", "open"
 
 
 def state(world: SphWorld) -> dict[str, Any]:
@@ -58,6 +61,9 @@ def state(world: SphWorld) -> dict[str, Any]:
         solver[_MOTIONS] = motions["motions"]
         solver[_MOTION_LAW] = motions["law"]
         solver[_MOTION_ANCHORS] = motions["anchors"]
+    open_state = world.open_state()
+    solver[_IDS] = open_state.pop("fluid_ids")
+    solver[_OPEN] = open_state
     return solver | {
         "format": FORMAT,
         "version": __version__,
@@ -101,6 +107,11 @@ def from_state(s: dict[str, Any]) -> SphWorld:
     solver |= {new: s[old] for old, new in _OLD_SOLVER_KEYS.items() if old in s}
     if solver:
         world.set_solver_state({k: np.asarray(v, dtype=float) for k, v in solver.items()})
+    if _IDS in s:
+        o = dict(s[_OPEN])
+        # a JSON header gives lists where open_state() gave tuples
+        o["emitters"] = [e | {"rows": [tuple(r) for r in e["rows"]]} for e in o["emitters"]]
+        world.set_open_state(o | {"fluid_ids": np.asarray(s[_IDS], dtype=np.int64)})
     if _NEIGHBORS in s and world.neighbor_lists:
         world.set_neighbor_state(np.asarray(s[_NEIGHBORS], dtype=float))
     # a clock past step 0 is a run in progress, which the core does not check again

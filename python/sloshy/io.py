@@ -47,8 +47,10 @@ FORMATS = ("vtk", "npz", "hdf5")
 FLUID, WALL = 0, 1
 #: The dtype of `kind` in frames of every format.
 KIND_DTYPE = np.int8
-#: The per-particle fields of a frame.
-FIELDS = ("positions", "velocities", "density", "pressure", "kind")
+#: The per-particle fields of a frame ("id": a fluid particle's stable id, ``world.fluid_ids``,
+#: and a wall particle's boundary index; frames written before ids existed read as 0, 1, ...
+#: within each kind, which is what they were then).
+FIELDS = ("positions", "velocities", "density", "pressure", "kind", "id")
 #: The scalars every frame carries as field data (older frames may lack them).
 FIELD_DATA = ("h", "mass", "spacing", "kernel")
 
@@ -62,6 +64,7 @@ def frame_arrays(world: SphWorld) -> dict[str, Any]:
         "density": np.concatenate([world.densities, world.boundary_densities]),
         "pressure": np.concatenate([world.pressures, world.boundary_pressures]),
         "kind": np.concatenate([np.full(nf, FLUID, KIND_DTYPE), np.full(nb, WALL, KIND_DTYPE)]),
+        "id": np.concatenate([world.fluid_ids, np.arange(nb, dtype=np.int64)]),
         "time": float(world.time),
         "step": int(world.steps),
         "h": float(world.h),
@@ -210,10 +213,16 @@ def _read_particle_csv(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
 
 def _checked_frame(f: dict[str, Any], path: Path) -> dict[str, Any]:
     """Frame `f` read from `path`, with every field present and of consistent shape."""
-    missing = [k for k in (*FIELDS, "time", "step") if k not in f]
+    missing = [k for k in (*FIELDS, "time", "step") if k not in f and k != "id"]
     if missing:
         raise damaged(path, "frame", f"no {', '.join(missing)}")
     n = len(f["kind"])
+    if "id" not in f:
+        kind = np.asarray(f["kind"]).ravel()
+        ids = np.zeros(n, np.int64)
+        for k in (FLUID, WALL):
+            ids[kind == k] = np.arange(np.count_nonzero(kind == k))
+        f = f | {"id": ids}
     for k in FIELDS:
         shape = (n, 2) if k in ("positions", "velocities") else (n,)
         if np.shape(f[k]) != shape:
@@ -232,7 +241,8 @@ def _checked_frame(f: dict[str, Any], path: Path) -> dict[str, Any]:
     except (IndexError, TypeError, ValueError, UnicodeDecodeError) as e:
         raise damaged(path, "frame", f"field data unreadable: {e}") from None
     kind = np.asarray(f["kind"]).astype(KIND_DTYPE)
-    return f | {"kind": kind, "time": time, "step": step} | extra
+    ids = np.asarray(f["id"]).astype(np.int64)
+    return f | {"kind": kind, "id": ids, "time": time, "step": step} | extra
 
 
 def _text(v: Any) -> str:
@@ -277,6 +287,7 @@ def _read_vtu_frame(path: Path, t: float) -> dict[str, Any]:
             "pressure": pd["pressure"],
             "kind": pd["kind"],
             "time": t,
+            **({"id": pd["id"]} if "id" in pd else {}),
             "step": pd["step"][:1] if "step" in pd and len(pd["step"]) else -1,
         } | {k: m.field_data[k] for k in FIELD_DATA if k in m.field_data}
     except (KeyError, IndexError, TypeError) as e:
@@ -456,6 +467,7 @@ class VtkWriter(_Writer):
                 "density": f["density"],
                 "pressure": f["pressure"],
                 "kind": f["kind"].astype(KIND_DTYPE),
+                "id": np.asarray(f["id"], np.int64),
                 # meshio's .vtu writer drops field data, so the frame's time and step travel
                 # as constant point arrays (zlib makes them nearly free); ParaView also gets
                 # the time from series.pvd
@@ -623,6 +635,7 @@ def _xdmf_grid(k: int, t: float, step: int, name: str, n: int, attrs: dict[str, 
         ("density", "density", "Scalar", str(n), "Float", 8),
         ("pressure", "pressure", "Scalar", str(n), "Float", 8),
         ("kind", "kind", "Scalar", str(n), "Int", 1),
+        ("id", "id", "Scalar", str(n), "Int", 8),
     ):
         at = ET.SubElement(grid, "Attribute", Name=label, AttributeType=kind, Center="Node")
         item(at, field, dims, nt, prec)

@@ -305,7 +305,7 @@ impl SphWorld {
                         particle_shifting=None, kernel=None, solver=None, time_step=None,
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
                         max_iterations=None, preflight=None, particle_mass=None,
-                        viscosity_model=None, artificial_viscosity=None),
+                        viscosity_model=None, artificial_viscosity=None, outside=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=None, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
@@ -316,7 +316,7 @@ impl SphWorld {
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
                              dt_safety=1.0, density_diffusion=0.1, density_tolerance=0.001, \
                              max_iterations=100, preflight='warn', particle_mass='lattice', \
-                             viscosity_model='laminar', artificial_viscosity=0.01)")]
+                             viscosity_model='laminar', artificial_viscosity=0.01, outside='error')")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -354,6 +354,7 @@ impl SphWorld {
         particle_mass: Option<&Bound<'_, PyAny>>,
         viscosity_model: Option<&Bound<'_, PyAny>>,
         artificial_viscosity: Option<&Bound<'_, PyAny>>,
+        outside: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
@@ -454,6 +455,7 @@ impl SphWorld {
                 artificial_viscosity,
                 d.artificial_viscosity,
             )?,
+            outside: choice_arg(outside)?,
         };
         let world = match precision {
             Precision::F64 => KernelWorld::new(params).map(AnyWorld::F64),
@@ -751,7 +753,211 @@ impl SphWorld {
         d.set_item("particle_mass", p.particle_mass.name())?;
         d.set_item("viscosity_model", p.viscosity_model.name())?;
         d.set_item("artificial_viscosity", p.artificial_viscosity)?;
+        d.set_item("outside", p.outside.name())?;
         Ok(d)
+    }
+
+    /// Adds an emitter, an open inflow: the line from `start` to `end` (2 numbers each) emits
+    /// a row of fluid particles moving at `velocity` (2 numbers, crossing the line), `spacing`
+    /// apart along it (None: the world's spacing; floor(length / spacing) particles, centred),
+    /// now and each time the last row has moved one spacing on across the line, one spacing
+    /// behind it. Returns the emitter's index. Not in a periodic world. Rejected input raises
+    /// and changes nothing.
+    #[pyo3(signature = (start, end, velocity, spacing=None))]
+    fn add_emitter(
+        &self,
+        py: Python<'_>,
+        start: &Bound<'_, PyAny>,
+        end: &Bound<'_, PyAny>,
+        velocity: &Bound<'_, PyAny>,
+        spacing: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<usize> {
+        let a = pair_arg(py, "start", Some(start), [0.0, 0.0])?;
+        let b = pair_arg(py, "end", Some(end), [0.0, 0.0])?;
+        let v = pair_arg(py, "velocity", Some(velocity), [0.0, 0.0])?;
+        let dx = opt_float_arg("spacing", spacing)?;
+        self.run(py, |world| with!(world, w => w.add_emitter(a, b, v, dx)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Adds an outlet, an open outflow: the fluid particles inside the box lower..upper (2
+    /// numbers each) at the end of each step are removed (counted in `removed`). Returns the
+    /// outlet's index. Rejected input raises and changes nothing.
+    fn add_outlet(
+        &self,
+        py: Python<'_>,
+        lower: &Bound<'_, PyAny>,
+        upper: &Bound<'_, PyAny>,
+    ) -> PyResult<usize> {
+        let lo = pair_arg(py, "lower", Some(lower), [0.0, 0.0])?;
+        let hi = pair_arg(py, "upper", Some(upper), [0.0, 0.0])?;
+        self.with_world(|world| with!(world, w => w.add_outlet(lo, hi)))?
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// The emitters, each a dict: start, end, velocity, spacing, and rows, the rows in its
+    /// buffer (which move at its velocity until one support radius past the line), oldest
+    /// first, each (first id, end id, distance past the line).
+    fn emitters<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let es = self.with_world(|world| with!(world, w => w.emitters().to_vec()))?;
+        es.iter()
+            .map(|e| {
+                let d = PyDict::new(py);
+                d.set_item("start", (e.start[0], e.start[1]))?;
+                d.set_item("end", (e.end[0], e.end[1]))?;
+                d.set_item("velocity", (e.velocity[0], e.velocity[1]))?;
+                d.set_item("spacing", e.spacing)?;
+                let rows: Vec<(u64, u64, f64)> = e
+                    .rows
+                    .iter()
+                    .map(|r| (r.ids.start, r.ids.end, r.across))
+                    .collect();
+                d.set_item("rows", rows)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// The outlets, each a dict: lower, upper, and removed, the particles it has removed.
+    fn outlets<'py>(&self, py: Python<'py>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let os = self.with_world(|world| with!(world, w => w.outlets().to_vec()))?;
+        os.iter()
+            .map(|o| {
+                let d = PyDict::new(py);
+                d.set_item("lower", (o.lower[0], o.lower[1]))?;
+                d.set_item("upper", (o.upper[0], o.upper[1]))?;
+                d.set_item("removed", o.removed)?;
+                Ok(d)
+            })
+            .collect()
+    }
+
+    /// The stable id of each fluid particle, (N,) int64, ascending: the order of every fluid
+    /// array. Ids are handed out as particles are added or emitted and never reused, so a
+    /// particle keeps its id while others come and go.
+    #[getter]
+    fn fluid_ids<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let ids = self.with_world(
+            |world| with!(world, w => w.fluid_ids().iter().map(|&i| i as i64).collect::<Vec<_>>()),
+        )?;
+        Ok(ids.into_pyarray(py))
+    }
+
+    /// Fluid particles removed so far (by the outlets and, with outside="remove", the domain).
+    #[getter]
+    fn removed(&self) -> PyResult<u64> {
+        self.with_world(|world| with!(world, w => w.removed()))
+    }
+
+    /// Fluid particles emitted so far.
+    #[getter]
+    fn emitted(&self) -> PyResult<u64> {
+        self.with_world(|world| with!(world, w => w.emitted()))
+    }
+
+    /// "error" (a fluid particle leaving the domain is a DivergenceError) or "remove" (it is
+    /// removed at the end of the step).
+    #[getter]
+    fn outside(&self) -> PyResult<&'static str> {
+        self.with_world(|world| with!(world, w => w.params().outside.name()))
+    }
+
+    /// The open boundaries' state, for checkpoints: a dict of fluid_ids, next_id, removed,
+    /// emitted, emitters and outlets (as `emitters()` and `outlets()` give them).
+    fn open_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("fluid_ids", self.fluid_ids(py)?)?;
+        let (next, removed, emitted) =
+            self.with_world(|world| with!(world, w => (w.next_id(), w.removed(), w.emitted())))?;
+        d.set_item("next_id", next)?;
+        d.set_item("removed", removed)?;
+        d.set_item("emitted", emitted)?;
+        d.set_item("emitters", self.emitters(py)?)?;
+        d.set_item("outlets", self.outlets(py)?)?;
+        Ok(d)
+    }
+
+    /// Restores `open_state()` on a world with its fluid (in id order) and no emitters or
+    /// outlets yet. Rejected input raises and changes nothing.
+    fn set_open_state(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let d = state
+            .cast::<PyDict>()
+            .map_err(|_| PyTypeError::new_err("state: must be a dict, as open_state() gives"))?;
+        let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+            d.get_item(k)?
+                .ok_or_else(|| PyValueError::new_err(format!("state: no {k:?}")))
+        };
+        let ids: Vec<u64> = get("fluid_ids")?
+            .extract::<Vec<i64>>()
+            .map_err(|_| PyTypeError::new_err("state.fluid_ids: must be integers"))?
+            .into_iter()
+            .map(|i| {
+                u64::try_from(i).map_err(|_| PyValueError::new_err("state.fluid_ids: must be >= 0"))
+            })
+            .collect::<PyResult<_>>()?;
+        let count = |k: &str| -> PyResult<u64> {
+            get(k)?
+                .extract::<u64>()
+                .map_err(|_| PyTypeError::new_err(format!("state.{k}: must be an integer >= 0")))
+        };
+        let (next, removed, emitted) = (count("next_id")?, count("removed")?, count("emitted")?);
+        let mut emitters = Vec::new();
+        for e in get("emitters")?.try_iter()? {
+            let e = e?;
+            let item = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+                e.get_item(k)
+                    .map_err(|_| PyValueError::new_err(format!("state.emitters: no {k:?}")))
+            };
+            let pair = |k: &str| -> PyResult<[f64; 2]> {
+                pair_arg(
+                    py,
+                    &format!("state.emitters.{k}"),
+                    Some(&item(k)?),
+                    [0.0, 0.0],
+                )
+            };
+            let rows: Vec<(u64, u64, f64)> = item("rows")?.extract().map_err(|_| {
+                PyTypeError::new_err("state.emitters.rows: must be (first id, end id, across) rows")
+            })?;
+            emitters.push(crate::open::Emitter {
+                start: pair("start")?,
+                end: pair("end")?,
+                velocity: pair("velocity")?,
+                spacing: float_arg("state.emitters.spacing", Some(&item("spacing")?), 0.0)?,
+                depth: 0.0,
+                rows: rows
+                    .into_iter()
+                    .map(|(a, b, across)| crate::open::Row { ids: a..b, across })
+                    .collect(),
+            });
+        }
+        let mut outlets = Vec::new();
+        for o in get("outlets")?.try_iter()? {
+            let o = o?;
+            let item = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+                o.get_item(k)
+                    .map_err(|_| PyValueError::new_err(format!("state.outlets: no {k:?}")))
+            };
+            let pair = |k: &str| -> PyResult<[f64; 2]> {
+                pair_arg(
+                    py,
+                    &format!("state.outlets.{k}"),
+                    Some(&item(k)?),
+                    [0.0, 0.0],
+                )
+            };
+            outlets.push(crate::open::Outlet {
+                lower: pair("lower")?,
+                upper: pair("upper")?,
+                removed: item("removed")?.extract().map_err(|_| {
+                    PyTypeError::new_err("state.outlets.removed: must be an integer")
+                })?,
+            });
+        }
+        self.with_world(|world| {
+            with!(world, w => w.restore_open(&ids, next, removed, emitted, emitters, outlets))
+        })?
+        .map_err(|e| to_py_err(py, e))
     }
 
     /// Sets the prescribed velocity of wall particles: indices (array-like of boundary indices,
