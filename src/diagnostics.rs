@@ -3,8 +3,9 @@
 
 use crate::kernel::Kernel;
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::open::{Emitter, Ids, Outlet};
 use crate::params::{
-    Choice, DtSource, Params, ParticleMass, SoundSpeedSource, TimeStep, ViscosityModel,
+    Choice, DtSource, Outside, Params, ParticleMass, SoundSpeedSource, TimeStep, ViscosityModel,
 };
 use crate::particles::{Fluid, Walls};
 use crate::real::{vec_to, Real, Vector};
@@ -32,6 +33,12 @@ pub struct Report<'a, T: Real, K: Kernel> {
     pub sound_speed: SoundSpeedSource,
     /// Where dt came from.
     pub dt: DtSource,
+    /// The emitters.
+    pub emitters: &'a [Emitter],
+    /// The outlets.
+    pub outlets: &'a [Outlet],
+    /// The fluid ids and the emitted and removed counts.
+    pub ids: &'a Ids,
 }
 
 /// The sound speed and where it came from.
@@ -169,7 +176,7 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         }
     ));
     line(format!(
-        "domain: {}; periodic: x {}, y {}",
+        "domain: {}; periodic: x {}, y {}; fluid leaving it: {}",
         match p.domain {
             Some((lo, hi)) => format!(
                 "({}, {}) .. ({}, {})",
@@ -181,8 +188,28 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
             None => "unbounded".to_string(),
         },
         on_off(p.periodic[0]),
-        on_off(p.periodic[1])
+        on_off(p.periodic[1]),
+        match p.outside {
+            Outside::Error => "an error",
+            Outside::Remove => "removed",
+        }
     ));
+    if !r.emitters.is_empty() || !r.outlets.is_empty() {
+        let inflow: f64 = r
+            .emitters
+            .iter()
+            .map(|e| e.points().len() as f64 * e.speed_across() / e.spacing)
+            .sum();
+        line(format!(
+            "open boundaries: {} emitter(s) feeding {} particles/s, {} outlet(s); {} emitted, \
+             {} removed so far",
+            r.emitters.len(),
+            num(inflow),
+            r.outlets.len(),
+            r.ids.emitted,
+            r.ids.removed
+        ));
+    }
     line(match p.time_step {
         TimeStep::Fixed => format!("time step: fixed, dt = {:e}", p.dt),
         TimeStep::Adaptive => format!(

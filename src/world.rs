@@ -1489,6 +1489,9 @@ impl<T: Real, K: Kernel> World<T, K> {
             mass: self.mass.to_f64(),
             sound_speed: self.sound_speed_source,
             dt: self.dt_source,
+            emitters: &self.emitters,
+            outlets: &self.outlets,
+            ids: &self.ids,
         })
     }
 

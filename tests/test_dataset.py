@@ -199,3 +199,17 @@ def test_statistics_use_the_nearest_periodic_image():
     np.testing.assert_allclose(s["vel_std"][0], vel.std(), rtol=1e-5)
     np.testing.assert_allclose(s["acc_mean"][0], 0.05, rtol=1e-5)
     assert s["vel_std"][1] == 1.0 and s["acc_std"][1] == 1.0  # no motion in y: std set to 1
+
+
+@pytest.mark.parametrize(
+    "extra",
+    ["[[outlet]]\nlower = [15, 0]\nupper = [20, 12]\n",
+     "[[emitter]]\nstart = [2, 8]\nend = [4, 8]\nvelocity = [0, -1]\n"],
+)  # fmt: skip
+def test_a_dataset_refuses_a_scene_whose_particles_come_and_go(tmp_path, extra):
+    """LagrangeBench's layout is [frames, particles, 2]: an outlet or emitter would change the
+    particle count between frames, so the plan says so before any run."""
+    sweep = _files(tmp_path)
+    (tmp_path / "s.toml").write_text(SCENE + extra)
+    with pytest.raises(scenes.SceneError, match=r"run 0: dataset needs a fixed set of particles"):
+        plan(sweep)

@@ -65,7 +65,7 @@ def test_vtk_frames_are_what_paraview_reads(tmp_path):
     m = meshio.read(tmp_path / files[-1])
     assert m.points.shape == (w.n_fluid + w.n_boundary, 3)
     assert m.cells[0].type == "vertex"
-    assert set(m.point_data) == {"velocity", "density", "pressure", "kind", "time", "step"}
+    assert set(m.point_data) == {"velocity", "density", "pressure", "kind", "id", "time", "step"}
     assert m.point_data["kind"].dtype == np.int8  # as in npz and HDF5 frames
     tag = re.search(rb'<DataArray[^>]*Name="kind"[^>]*>', (tmp_path / files[-1]).read_bytes())
     assert tag is not None and b'type="Int8"' in tag.group(0)
@@ -362,9 +362,9 @@ def test_checkpoint_of_another_version_is_checked(tmp_path):
     w.step(30)
     path = w.save(tmp_path / "ck.npz")
     # a later version in a format this one cannot read: refused, naming both versions
-    newer = _with_meta(path, tmp_path / "newer.npz", version="9.9.9", format=3)
+    newer = _with_meta(path, tmp_path / "newer.npz", version="9.9.9", format=4)
     with pytest.raises(ValueError, match=re.escape(f"{newer}: written by sloshy 9.9.9 in "
-                       "checkpoint format 3; this sloshy " + sloshy.__version__)):  # fmt: skip
+                       "checkpoint format 4; this sloshy " + sloshy.__version__)):  # fmt: skip
         sloshy.SphWorld.load(newer)
     # another version in a format this one reads (format 1: before the motion laws, whose
     # checkpoints hold the same state for a world without them): loaded, continues bitwise

@@ -62,8 +62,9 @@ def test_a_channel_reaches_a_steady_count_and_runs_1e5_steps():
 
 @pytest.mark.parametrize("solver", ["wcsph", "delta_sph"])
 @pytest.mark.parametrize("wall_model", ["summation", "adami"])
-def test_every_solver_and_wall_model_keeps_the_books_of_a_channel(solver, wall_model):
-    w = channel(solver=solver, wall_model=wall_model)
+@pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2", "quintic_spline"])
+def test_every_option_keeps_the_books_of_a_channel(solver, wall_model, kernel):
+    w = channel(solver=solver, wall_model=wall_model, kernel=kernel)
     w.step_until(8.0)
     assert w.n_fluid == w.emitted - w.removed
     assert w.emitted == pytest.approx(inflow_rate() * w.time, abs=2 * round(0.4 / 0.1))
@@ -234,3 +235,85 @@ def test_frames_carry_the_ids(tmp_path, fmt):
     assert np.array_equal(frame["id"][fluid], w.fluid_ids)
     assert np.array_equal(frame["id"][~fluid], np.arange(w.n_boundary))
     np.testing.assert_array_equal(frame["positions"][fluid], w.positions)
+
+
+def _channel_scene(**world) -> sloshy.SphWorld:
+    """The built-in channel scene, with `world` keys set in its [world] section."""
+    spec, text = sloshy.scenes.read_toml(sloshy.scenes.scene_files()["channel"])
+    spec["world"] |= world
+    w, _ = sloshy.scenes.build(spec, None if world else text, "channel")
+    return w
+
+
+def test_the_channel_scene_feeds_what_its_file_says():
+    """The scene's comments promise 20 rows of 10 a second (0.5 m at 1 m/s, spacing 0.05) and
+    fluid that has not yet reached the outlet 2 s in (it starts at x = 0, 4.5 m upstream)."""
+    w = _channel_scene()
+    w.step_until(2.0)
+    first, end, _ = w.emitters()[0]["rows"][0]
+    assert end - first == 10
+    assert w.emitted == pytest.approx(200 * w.time, abs=10)
+    assert w.removed == 0 and w.n_fluid == w.emitted
+
+
+def test_the_channel_scene_refuses_dfsph_naming_the_reason():
+    with pytest.raises(sloshy.scenes.SceneError, match="dfsph cannot take an emitter"):
+        _channel_scene(solver="dfsph")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("solver", ["wcsph", "delta_sph"])
+@pytest.mark.parametrize("wall_model", ["summation", "adami"])
+@pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2", "quintic_spline"])
+def test_the_channel_scene_is_steady_with_every_option(solver, wall_model, kernel):
+    """The built-in channel at each option (dfsph is refused above). The front reaches the
+    outlet 4.5 m downstream after about 4.5 s; the depth along the channel then settles
+    (measured: the outflow over each 2 s is within 2 % of the inflow from t = 12 on, with
+    WCSPH from t = 10, with delta-SPH from t = 12). From then on the outlet and the open
+    domain remove what the emitter feeds in, within 2 % over 6 s, and the count holds within
+    5 %."""
+    w = _channel_scene(solver=solver, wall_model=wall_model, kernel=kernel)
+    w.step_until(12.0)
+    n12, r12, t12 = w.n_fluid, w.removed, w.time
+    w.step_until(18.0)
+    assert (w.removed - r12) / (w.time - t12) == pytest.approx(200.0, rel=0.02)
+    assert abs(w.n_fluid - n12) <= 0.05 * n12
+    assert w.n_fluid == w.emitted - w.removed
+
+
+def test_sloshy_run_channel_writes_frames_as_particles_come_and_go(tmp_path, capsys):
+    """`sloshy run channel` to past the first removals, then resumed: the frames' counts
+    change with the emitter and outlet, their ids follow the particles, the summary counts
+    them, and the resumed run continues bitwise as one run would."""
+    from sloshy.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "channel", "--until", "5", "--out", str(out), "--no-render"]) == 0
+    text = capsys.readouterr().out
+    w = sloshy.SphWorld.load(out / "checkpoint.npz")
+    assert (
+        f"open boundaries {w.n_fluid} fluid now, {w.emitted} emitted, {w.removed} removed" in text
+    )
+    assert w.removed > 0
+    assert main(["run", "--resume", str(out / "checkpoint.npz"), "--until", "5.5",
+                 "--no-render"]) == 0  # fmt: skip
+    frames = sloshy.io.read_frames(out)
+    counts = [int((f["kind"] == 0).sum()) for f in frames]
+    assert counts[0] == 10 and len(set(counts)) > 10  # a row at the start, then more
+    last = frames[-1]
+    straight = _channel_scene()
+    for f in frames[1:]:  # the adaptive steps end on each frame time, as the run's did
+        straight.step_until(f["time"])
+    fluid = last["kind"] == 0
+    np.testing.assert_array_equal(last["id"][fluid], straight.fluid_ids)
+    np.testing.assert_array_equal(last["positions"][fluid], straight.positions)
+
+
+def test_describe_says_what_the_open_boundaries_feed_and_removed():
+    w = channel(outside="remove")
+    assert "fluid leaving it: removed" in w.describe()
+    w.step_until(3.0)
+    # 4 particles a row (0.4 m at dx = 0.1), a row each 0.1 m at 1 m/s: 40 a second
+    line = f"1 emitter(s) feeding 40 particles/s, 1 outlet(s); {w.emitted} emitted, {w.removed}"
+    assert f"open boundaries: {line} removed so far" in w.describe()
+    assert "open boundaries" not in sloshy.scenes.dam_break().describe()

@@ -95,11 +95,11 @@ def test_xdmf_lists_every_frame_with_its_datasets(tmp_path):
         assert topo.get("TopologyType") == "Polyvertex" and topo.get("NumberOfElements") == str(n)
         assert g.find("Geometry").get("GeometryType") == "XY"
         names = {a.get("Name") for a in g.findall("Attribute")}
-        assert names == {"velocity", "density", "pressure", "kind"}
+        assert names == {"velocity", "density", "pressure", "kind", "id"}
         info = {i.get("Name"): i.get("Value") for i in g.findall("Information")}
         assert float(info["h"]) == w.h and info["kernel"] == w.kernel
         items = g.findall(".//DataItem")
-        assert len(items) == 6  # vertices, positions, 4 fields
+        assert len(items) == 7  # vertices, positions, 5 fields
         for d in items:
             file, path = d.text.split(":")
             with h5py.File(tmp_path / file, "r") as h:

@@ -183,11 +183,12 @@ def test_threads_split_and_agree_bitwise():
         w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.0), 0.01, 3), motion=SINE)
         w.add_fluid(sloshy.sample_lattice((0.03, 0.03), (1.94, 0.4), 0.01))
         workers = []
-        for _ in range(20):
+        for _ in range(80):
             w.step()
             workers.append(w.force_pass_threads)
         # how many workers take pieces of a step is up to work stealing: some step must
-        # have been split (as tests/test_properties.py checks it)
+        # have been split (as tests/test_properties.py checks it; in 20 steps none was once,
+        # on 2 busy cores)
         assert max(workers) == 1 if threads == 1 else max(workers) >= 2, workers
         runs.append((w.positions, w.velocities, w.boundary_positions))
     for other in runs[1:]:

@@ -214,6 +214,12 @@ def _finish(
         summary.insert(
             3, f"probes          {probes.path} ({len(probes.probes)} probes, {n} points)"
         )
+    if world.emitters() or world.outlets() or world.outside == "remove":
+        summary.insert(
+            3,
+            f"open boundaries {world.n_fluid} fluid now, {world.emitted} emitted, "
+            f"{world.removed} removed",
+        )
     if status == 0 and not args.no_render and len(writer.frames) > 1:
         from .render import render
 

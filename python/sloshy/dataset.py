@@ -217,6 +217,12 @@ def plan(path: str | Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
                 f'{path}: run {c["run"]}: dataset needs time_step = "fixed" (frames every '
                 "`every` steps of one dt)"
             )
+        if w.emitters() or w.outlets() or w.outside == "remove":
+            raise SceneError(
+                f"{path}: run {c['run']}: dataset needs a fixed set of particles (LagrangeBench "
+                "stores [frames, particles, 2] per trajectory); this scene's emitters, outlets "
+                'or outside = "remove" add and remove particles'
+            )
         kept = {"dt": w.dt, "spacing": w.spacing, "periodic": tuple(w.periodic)}
         worlds.append(SimpleNamespace(**kept, domain=w.domain, solver=w.solver))
     dt = _uniform([w.dt for w in worlds], "dt", path, "metadata.json has one dt")

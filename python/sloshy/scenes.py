@@ -299,6 +299,8 @@ SECTIONS = {
     "box": "tank walls lining a box: lower, size, layers, velocity or motion, moving",
     "wall": "walls along a polyline: points, layers, velocity or motion, moving",
     "polygon": "solid obstacles: points, layers (omit to fill), velocity or motion, moving",
+    "emitter": "open inflow: a line (start, end) emitting rows at velocity; spacing",
+    "outlet": "open outflow: a box (lower, upper) whose fluid is removed each step",
     "probe": "field probes (probes.csv of `sloshy run`): points or line, name, fields",
 }
 _KEYS = {
@@ -307,6 +309,8 @@ _KEYS = {
     "box": {"lower", "size", "layers", "velocity", "moving", "motion"},
     "wall": {"points", "layers", "velocity", "moving", "motion"},
     "polygon": {"points", "layers", "velocity", "moving", "motion"},
+    "emitter": {"start", "end", "velocity", "spacing"},
+    "outlet": {"lower", "upper"},
     "probe": {"points", "line", "name", "fields"},
 }
 _LINE_KEYS = {"start", "end", "n"}
@@ -319,6 +323,8 @@ _REQUIRED = {
     "box": {"lower", "size"},
     "wall": {"points"},
     "polygon": {"points"},
+    "emitter": {"start", "end", "velocity"},
+    "outlet": {"lower", "upper"},
 }
 
 
@@ -592,7 +598,7 @@ def build(
         ) from None
     run = run_options(spec.get("run", {}), where, world.time_step)
     dx = world.spacing
-    for section in ("box", "wall", "polygon", "fluid"):
+    for section in ("box", "wall", "polygon", "fluid", "emitter", "outlet"):
         entries = spec.get(section, [])
         if isinstance(entries, dict):
             entries = [entries]
@@ -621,6 +627,22 @@ def build(
             try:
                 key = "velocity"
                 velocity = _pair(entry.get("velocity", (0.0, 0.0)), key)
+                if section == "emitter":
+                    key = "start"
+                    start = _pair(entry["start"], key)
+                    key = "end"
+                    end = _pair(entry["end"], key)
+                    key = None
+                    world.add_emitter(start, end, velocity, entry.get("spacing"))
+                    continue
+                if section == "outlet":
+                    key = "lower"
+                    lower = _pair(entry["lower"], key)
+                    key = "upper"
+                    upper = _pair(entry["upper"], key)
+                    key = None
+                    world.add_outlet(lower, upper)
+                    continue
                 if section == "fluid":
                     form = _fluid_form(entry)
                     if form == "file":
