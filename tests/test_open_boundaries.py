@@ -317,3 +317,26 @@ def test_describe_says_what_the_open_boundaries_feed_and_removed():
     line = f"1 emitter(s) feeding 40 particles/s, 1 outlet(s); {w.emitted} emitted, {w.removed}"
     assert f"open boundaries: {line} removed so far" in w.describe()
     assert "open boundaries" not in sloshy.scenes.dam_break().describe()
+
+
+@pytest.mark.parametrize(
+    ("section", "message"),
+    [
+        ("[[emitter]]\nstart = [0, 0]\nend = [0, 0.4]", r"emitter\[0\]: missing velocity"),
+        ("[[emitter]]\nstart = [0]\nend = [0, 0.4]\nvelocity = [1, 0]",
+         r"s\.toml:\d+: emitter\[0\]\.start: must be two numbers"),
+        ("[[emitter]]\nstart = [0, 0]\nend = [0, 0.4]\nvelocity = [0, 1]",
+         r"emitter\[0\].*velocity.*cross"),
+        ("[[emitter]]\nstart = [0, 0]\nend = [0, 0.4]\nvelocity = [1, 0]\nspacing = -1",
+         r"emitter\[0\].*spacing"),
+        ("[[outlet]]\nlower = [0, 0]", r"outlet\[0\]: missing upper"),
+        ("[[outlet]]\nlower = [1, 0]\nupper = [0, 1]", r"outlet\[0\].*upper"),
+        ("[[outlet]]\nlower = [0, 0]\nupper = [1, 1]\nwidth = 2",
+         r"outlet\[0\]\.width: unknown key"),
+    ],
+)  # fmt: skip
+def test_bad_open_boundary_sections_name_the_line_and_key(tmp_path, section, message):
+    path = tmp_path / "s.toml"
+    path.write_text('[world]\nspacing = 0.1\ndomain = [-1, -1, 3, 3]\n\n' + section + "\n")
+    with pytest.raises(sloshy.scenes.SceneError, match=message):
+        sloshy.scenes.load(path)

@@ -627,21 +627,15 @@ def build(
             try:
                 key = "velocity"
                 velocity = _pair(entry.get("velocity", (0.0, 0.0)), key)
-                if section == "emitter":
-                    key = "start"
-                    start = _pair(entry["start"], key)
-                    key = "end"
-                    end = _pair(entry["end"], key)
-                    key = None
-                    world.add_emitter(start, end, velocity, entry.get("spacing"))
-                    continue
-                if section == "outlet":
-                    key = "lower"
-                    lower = _pair(entry["lower"], key)
-                    key = "upper"
-                    upper = _pair(entry["upper"], key)
-                    key = None
-                    world.add_outlet(lower, upper)
+                if section in ("emitter", "outlet"):  # a line or a box: two points
+                    ends = []
+                    for key in ("start", "end") if section == "emitter" else ("lower", "upper"):
+                        ends.append(_pair(entry[key], key))
+                    key = None  # the world's errors name their argument
+                    if section == "emitter":
+                        world.add_emitter(*ends, velocity, entry.get("spacing"))
+                    else:
+                        world.add_outlet(*ends)
                     continue
                 if section == "fluid":
                     form = _fluid_form(entry)
