@@ -337,6 +337,6 @@ def test_describe_says_what_the_open_boundaries_feed_and_removed():
 )  # fmt: skip
 def test_bad_open_boundary_sections_name_the_line_and_key(tmp_path, section, message):
     path = tmp_path / "s.toml"
-    path.write_text('[world]\nspacing = 0.1\ndomain = [-1, -1, 3, 3]\n\n' + section + "\n")
+    path.write_text("[world]\nspacing = 0.1\ndomain = [-1, -1, 3, 3]\n\n" + section + "\n")
     with pytest.raises(sloshy.scenes.SceneError, match=message):
         sloshy.scenes.load(path)
