@@ -79,3 +79,17 @@ def assert_same_state(a: dict[str, object], b: dict[str, object]) -> None:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
         else:
             assert a[k] == b[k], k
+
+
+def steps_until_split(w: sloshy.SphWorld, at_least: int, at_most: int) -> list[int]:
+    """Steps `w` at least `at_least` times and on until some step's force pass was computed
+    by more than one worker thread, at most `at_most` times; returns the workers of each
+    step. How many workers take pieces of a step is up to rayon's work stealing (measured on
+    2 cores: 1 to 3 per step, but 1 in each of 80 steps while other processes kept both cores
+    busy), and a thread test proves nothing unless the work split: the caller asserts that
+    it did, then compares with as many steps on one thread."""
+    workers: list[int] = []
+    while len(workers) < at_least or (max(workers) < 2 and len(workers) < at_most):
+        w.step()
+        workers.append(w.force_pass_threads)
+    return workers

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import sloshy
+from conftest import steps_until_split
 
 
 def channel(
@@ -144,21 +145,17 @@ def test_open_boundaries_are_deterministic_across_threads():
         w.add_fluid(np.column_stack([x.ravel(), y.ravel()]))
         return w
 
-    runs = []
-    for threads in (1, 2, 3):
+    for threads in (2, 3):
         w = world(threads)
-        split = 0
-        for _ in range(40):
-            w.step()
-            split = max(split, w.force_pass_threads)
-        runs.append((w.fluid_ids, w.positions, w.velocities, w.removed, w.emitted, split))
-    assert runs[0][-1] == 1 and runs[1][-1] >= 2, "the work split across threads"
-    assert runs[0][4] > 0
-    for r in runs[1:]:
-        assert np.array_equal(r[0], runs[0][0])
-        assert np.array_equal(r[1], runs[0][1])
-        assert np.array_equal(r[2], runs[0][2])
-        assert r[3:5] == runs[0][3:5]
+        workers = steps_until_split(w, 40, 400)
+        assert max(workers) >= 2, f"the work never split across threads: {workers}"
+        one = world(1)
+        one.step(len(workers))
+        assert one.force_pass_threads == 1 and one.emitted > 0
+        assert np.array_equal(one.fluid_ids, w.fluid_ids)
+        assert np.array_equal(one.positions, w.positions)
+        assert np.array_equal(one.velocities, w.velocities)
+        assert (one.removed, one.emitted) == (w.removed, w.emitted)
 
 
 def test_an_open_domain_removes_what_leaves_it():

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import sloshy
-from conftest import CI_MAX_EXAMPLES, examples, jittered_block
+from conftest import CI_MAX_EXAMPLES, examples, jittered_block, steps_until_split
 
 seeds = st.integers(0, 2**32 - 1)
 sizes = st.integers(2, 9)
@@ -384,16 +384,11 @@ def test_thread_count_gives_bitwise_equal_results(method, precision):
     fluid, vel, walls = _scene(rng, THREAD_NX, THREAD_NY, 0.3)
     # DFSPH's steps are tens of passes each (its solves' iterations): 4 of them split as much
     steps = 4 if method["solver"] == "dfsph" else STEPS
-    a = _run(fluid, vel, walls, steps=steps, precision=precision, threads=1, **method)
     b = _run(fluid, vel, walls, steps=0, precision=precision, threads=3, **method)
-    workers = []
-    for _ in range(steps):
-        b.step()
-        workers.append(b.force_pass_threads)
-    assert a.force_pass_threads == 1
-    # how many of the 3 workers get pieces is up to work stealing (measured on 2 cores: 1 to
-    # 3 per step); the test needs the pieces to have been run by more than one thread
+    workers = steps_until_split(b, steps, 50 * steps)
     assert max(workers) >= 2, f"the work never split across threads: {workers}"
+    a = _run(fluid, vel, walls, steps=len(workers), precision=precision, threads=1, **method)
+    assert a.force_pass_threads == 1
     for name in ("positions", "velocities", "densities", "pressures", "boundary_densities",
                  "boundary_pressures"):  # fmt: skip
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)

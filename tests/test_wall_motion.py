@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import sloshy
+from conftest import steps_until_split
 from sloshy import checkpoint, scenes
 
 DX = 0.1
@@ -174,26 +175,25 @@ def test_bad_laws_are_refused_naming_the_argument(kw, error, match):
 
 def test_threads_split_and_agree_bitwise():
     """A shaken tank large enough that the force pass splits across threads (checked: more
-    than one worker computed some step's force pass) gives the same bits on 1, 2 and 3
-    threads."""
-    runs = []
-    for threads in (1, 2, 3):
+    than one worker computed some step's force pass) gives the same bits on 2 and 3 threads
+    as on 1."""
+
+    def tank(threads: int) -> sloshy.SphWorld:
         w = sloshy.SphWorld(spacing=0.01, gravity=(0.0, -9.81), threads=threads, dt=1e-4,
                             domain=(-1, -1, 3, 3))  # fmt: skip
         w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.0), 0.01, 3), motion=SINE)
         w.add_fluid(sloshy.sample_lattice((0.03, 0.03), (1.94, 0.4), 0.01))
-        workers = []
-        for _ in range(80):
-            w.step()
-            workers.append(w.force_pass_threads)
-        # how many workers take pieces of a step is up to work stealing: some step must
-        # have been split (as tests/test_properties.py checks it; in 20 steps none was once,
-        # on 2 busy cores)
-        assert max(workers) == 1 if threads == 1 else max(workers) >= 2, workers
-        runs.append((w.positions, w.velocities, w.boundary_positions))
-    for other in runs[1:]:
-        for a, b in zip(runs[0], other, strict=True):
-            np.testing.assert_array_equal(a, b)
+        return w
+
+    for threads in (2, 3):
+        w = tank(threads)
+        workers = steps_until_split(w, 20, 800)
+        assert max(workers) >= 2, workers
+        one = tank(1)
+        one.step(len(workers))
+        assert one.force_pass_threads == 1
+        for name in ("positions", "velocities", "boundary_positions"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(w, name), err_msg=name)
 
 
 def test_scene_files_write_laws_and_tables_from_files(tmp_path):
@@ -304,3 +304,4 @@ def test_a_motion_table_file_refuses_a_bad_row_instead_of_dropping_it(tmp_path):
         )
         with pytest.raises(scenes.SceneError, match=match):
             scenes.load(tmp_path / "s.toml")
+
