@@ -55,6 +55,23 @@ impl Rate {
         }
     }
 
+    /// The rate's time derivative at `t` (a table's slope on the segment holding `t`, 0
+    /// outside the table).
+    pub fn slope(&self, t: f64) -> f64 {
+        match self {
+            Rate::Steady(_) => 0.0,
+            Rate::Sine {
+                amplitude,
+                period,
+                phase,
+            } => {
+                let w = TAU / period;
+                -amplitude * w * w * (w * t + phase).sin()
+            }
+            Rate::Table { times, rates } => Column::new(times, rates).slope(t),
+        }
+    }
+
     /// The offset accumulated from t = 0 to `t` (negative before 0).
     pub fn offset(&self, t: f64) -> f64 {
         match self {
@@ -130,6 +147,18 @@ impl<'a> Column<'a> {
         } else {
             let s = (t - self.t(k - 1)) / (self.t(k) - self.t(k - 1));
             self.r(k - 1) + s * (self.r(k) - self.r(k - 1))
+        }
+    }
+
+    /// The rate's slope at `t`: that of the segment holding `t` (the later one at a row's
+    /// time), 0 outside the rows.
+    fn slope(&self, t: f64) -> f64 {
+        let n = self.len();
+        let k = (0..n).take_while(|&k| self.t(k) <= t).count();
+        if k == 0 || k == n {
+            0.0
+        } else {
+            (self.r(k) - self.r(k - 1)) / (self.t(k) - self.t(k - 1))
         }
     }
 
@@ -259,9 +288,9 @@ impl Motion {
         }
     }
 
-    /// The translation (dx, dy) from t = 0 to `t`, and the velocity at `t` (None for a
-    /// rotation).
-    fn translation(&self, t: f64) -> Option<([f64; 2], [f64; 2])> {
+    /// The translation (dx, dy) from t = 0 to `t`, and the velocity and acceleration at `t`
+    /// (None for a rotation).
+    fn translation(&self, t: f64) -> Option<([f64; 2], [f64; 2], [f64; 2])> {
         match self {
             Motion::Sine {
                 amplitude,
@@ -274,12 +303,20 @@ impl Motion {
                     phase: *phase,
                 };
                 let (x, y) = (law(amplitude[0]), law(amplitude[1]));
-                Some(([x.offset(t), y.offset(t)], [x.rate(t), y.rate(t)]))
+                Some((
+                    [x.offset(t), y.offset(t)],
+                    [x.rate(t), y.rate(t)],
+                    [x.slope(t), y.slope(t)],
+                ))
             }
             Motion::Table { rows } => {
                 // each axis read from the rows in place (no copy per step)
                 let (x, y) = (Column::rows(rows, 1), Column::rows(rows, 2));
-                Some(([x.offset(t), y.offset(t)], [x.rate(t), y.rate(t)]))
+                Some((
+                    [x.offset(t), y.offset(t)],
+                    [x.rate(t), y.rate(t)],
+                    [x.slope(t), y.slope(t)],
+                ))
             }
             Motion::Rotate { .. } => None,
         }
@@ -301,11 +338,12 @@ impl Motion {
                     cos: c,
                     sin: s,
                     omega: turn.rate(t),
+                    alpha: turn.slope(t),
                 }
             }
             _ => {
-                let (d, v) = self.translation(t).unwrap_or_default();
-                Frame::Translation { d, v }
+                let (d, v, a) = self.translation(t).unwrap_or_default();
+                Frame::Translation { d, v, a }
             }
         }
     }
@@ -313,12 +351,13 @@ impl Motion {
     /// Position and velocity of the particle anchored at `anchor`, in `frame`.
     pub fn apply(&self, frame: &Frame, anchor: [f64; 2]) -> ([f64; 2], [f64; 2]) {
         match *frame {
-            Frame::Translation { d, v } => ([anchor[0] + d[0], anchor[1] + d[1]], v),
+            Frame::Translation { d, v, .. } => ([anchor[0] + d[0], anchor[1] + d[1]], v),
             Frame::Rotation {
                 centre,
                 cos,
                 sin,
                 omega,
+                ..
             } if sin == 0.0 && cos == 1.0 => (
                 anchor,
                 [
@@ -331,6 +370,7 @@ impl Motion {
                 cos,
                 sin,
                 omega,
+                ..
             } => {
                 let r = [anchor[0] - centre[0], anchor[1] - centre[1]];
                 let q = [cos * r[0] - sin * r[1], sin * r[0] + cos * r[1]];
@@ -349,6 +389,24 @@ impl Motion {
             Frame::Translation { v, .. } => v,
             Frame::Rotation { centre, omega, .. } => {
                 [-omega * (x[1] - centre[1]), omega * (x[0] - centre[0])]
+            }
+        }
+    }
+
+    /// The acceleration in `frame` of a particle at `x` that follows the law: a translation's,
+    /// or alpha x (x - c) - omega^2 (x - c) of a rotation (tangential and centripetal).
+    pub fn acceleration_at(&self, frame: &Frame, x: [f64; 2]) -> [f64; 2] {
+        match *frame {
+            Frame::Translation { a, .. } => a,
+            Frame::Rotation {
+                centre,
+                omega,
+                alpha,
+                ..
+            } => {
+                let r = [x[0] - centre[0], x[1] - centre[1]];
+                let w2 = omega * omega;
+                [-alpha * r[1] - w2 * r[0], alpha * r[0] - w2 * r[1]]
             }
         }
     }
@@ -387,12 +445,14 @@ impl Motion {
 /// A law's state at one time (see [`Motion::frame`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Frame {
-    /// Displacement and velocity of a translation.
+    /// Displacement, velocity and acceleration of a translation.
     Translation {
         /// Displacement from t = 0.
         d: [f64; 2],
         /// Velocity.
         v: [f64; 2],
+        /// Acceleration.
+        a: [f64; 2],
     },
     /// A rotation by an angle (its cosine and sine) at angular velocity `omega`.
     Rotation {
@@ -404,6 +464,8 @@ pub enum Frame {
         sin: f64,
         /// d theta / dt.
         omega: f64,
+        /// d omega / dt.
+        alpha: f64,
     },
 }
 
@@ -508,6 +570,54 @@ mod tests {
         let a = m.anchor_of(x, std::f64::consts::PI);
         assert!((a[0] - 3.0).abs() < 1e-15 && (a[1] - 1.0).abs() < 1e-15);
         assert_eq!(m.peak_speed(2.0), 1.0);
+    }
+
+    #[test]
+    fn the_acceleration_is_the_velocitys_derivative_for_every_law() {
+        // (a central difference of the velocity the law gives a particle that follows it,
+        // away from a table's rows where its slope jumps)
+        let laws = [
+            Motion::Sine {
+                amplitude: [0.3, -0.1],
+                period: 2.0,
+                phase: 0.7,
+            },
+            Motion::Table {
+                rows: vec![[0.0, 0.0, 1.0], [1.0, 2.0, -1.0], [3.0, 0.5, 0.0]],
+            },
+            Motion::Rotate {
+                centre: [1.0, -0.5],
+                turn: Rate::Sine {
+                    amplitude: 0.4,
+                    period: 1.5,
+                    phase: 0.2,
+                },
+            },
+            Motion::Rotate {
+                centre: [0.0, 0.0],
+                turn: Rate::Table {
+                    times: vec![0.0, 2.0],
+                    rates: vec![1.0, -1.0],
+                },
+            },
+        ];
+        let anchor = [2.0, 1.5];
+        for m in &laws {
+            for t in [0.3, 1.7, 2.5, 4.0] {
+                let e = 1e-6;
+                let (_, vp) = m.at(anchor, t + e);
+                let (_, vm) = m.at(anchor, t - e);
+                let (x, _) = m.at(anchor, t);
+                let a = m.acceleration_at(&m.frame(t), x);
+                for c in 0..2 {
+                    let fd = (vp[c] - vm[c]) / (2.0 * e);
+                    assert!((fd - a[c]).abs() < 1e-6, "{m:?} t = {t}: {a:?} vs {fd}");
+                }
+            }
+        }
+        // held outside a table: no acceleration
+        let m = &laws[1];
+        assert_eq!(m.acceleration_at(&m.frame(5.0), [0.0, 0.0]), [0.0, 0.0]);
     }
 
     #[test]

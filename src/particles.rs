@@ -206,6 +206,10 @@ pub struct Walls<T: Real> {
     id: Vec<u32>,
     /// Prescribed velocity.
     pub velocity: Vec<T::V>,
+    /// Acceleration: a motion law's for the moving particles that follow one, else zero
+    /// (constant velocities; a velocity set between steps is a jump, not an acceleration).
+    /// The Adami wall pressure sees it.
+    pub acc: Vec<T::V>,
     /// Whether the particle moves with its velocity (else it stays in place).
     moving: Vec<bool>,
     n_moving: usize,
@@ -268,6 +272,7 @@ impl<T: Real> Walls<T> {
             x: Vec::new(),
             id: Vec::new(),
             velocity: Vec::new(),
+            acc: Vec::new(),
             moving: Vec::new(),
             n_moving: 0,
             laws: Vec::new(),
@@ -321,6 +326,7 @@ impl<T: Real> Walls<T> {
         self.x.extend_from_slice(points);
         self.id.extend(n0..n0 + points.len() as u32);
         self.velocity.extend_from_slice(velocity);
+        self.acc.resize(self.x.len(), T::V::ZERO);
         self.moving.extend_from_slice(moving);
         self.n_moving += moving.iter().filter(|&&m| m).count();
         self.law.resize(self.x.len(), NO_LAW);
@@ -417,6 +423,7 @@ impl<T: Real> Walls<T> {
                 if move_them {
                     self.x[slot] = wrap::<T>(crate::real::vec_from::<T>(x), &periods);
                 }
+                self.acc[slot] = crate::real::vec_from::<T>(law.acceleration_at(frame, x));
                 v
             } else {
                 // in place: the law's velocity where the particle is
@@ -457,6 +464,9 @@ impl<T: Real> Walls<T> {
             let mut tmp = Vec::with_capacity(self.x.len());
             self.grid.permute(&self.anchor, &mut tmp);
             std::mem::swap(&mut self.anchor, &mut tmp);
+            let mut tmp = Vec::with_capacity(self.x.len());
+            self.grid.permute(&self.acc, &mut tmp);
+            std::mem::swap(&mut self.acc, &mut tmp);
         }
         self.grid.permute_ids(&mut self.id);
         let n = self.x.len();

@@ -305,3 +305,35 @@ def test_a_motion_table_file_refuses_a_bad_row_instead_of_dropping_it(tmp_path):
         with pytest.raises(scenes.SceneError, match=match):
             scenes.load(tmp_path / "s.toml")
 
+
+def test_an_accelerating_tank_is_a_tank_at_rest_under_a_stronger_gravity():
+    """Equivalence: a tank accelerating upwards at a = 2 g (a velocity table from rest) is,
+    in its own frame, a tank at rest under gravity 3 g, so the Adami walls' pressure, which
+    extrapolates the fluid's with (g - a_w) (Adami et al. 2012, eq. 27), must be the same in
+    both: from one floor layer to the next it grows by rho 3 g dx (with g alone, as before the
+    walls could accelerate, by rho g dx). What is left between the two is first order in dt:
+    the fluid's symplectic Euler against the wall's exact law (measured at t = 0.5: 1.8 % at
+    dt = 1e-4, 0.44 % at 2.5e-5), so at dt = 2.5e-5 the layers' means agree within 1 %."""
+    a, dx = 2 * 9.8, 0.02
+    common = dict(spacing=dx, kernel="quintic_spline", sound_speed=50.0, dt=2.5e-5,
+                  start="lattice", wall_layers=3)  # fmt: skip
+    up = {"table": [[0.0, 0.0, 0.0], [10.0, 0.0, 10 * a]]}
+    moving = sloshy.scenes.hydrostatic_tank(0.5, 0.8, 0.3, motion=up, **common)
+    still = sloshy.scenes.hydrostatic_tank(0.5, 0.8, 0.3, gravity=(0.0, -3 * 9.8), **common)
+    for w in (moving, still):
+        w.step_until(0.5)
+    rise = a * moving.time**2 / 2  # the table's exact displacement
+    y = still.boundary_positions
+    np.testing.assert_allclose(moving.boundary_positions[:, 1] - rise, y[:, 1], atol=1e-9)
+    means = []
+    for layer in range(3):  # the floor's layers under the fluid, away from the side walls
+        rows = (np.abs(y[:, 1] - (layer + 0.5) * dx) < 1e-6) & (y[:, 0] > 0.1) & (y[:, 0] < 0.4)
+        assert rows.sum() > 10
+        means.append(
+            (moving.boundary_pressures[rows].mean(), still.boundary_pressures[rows].mean())
+        )
+    for p_moving, p_still in means:
+        assert p_moving == pytest.approx(p_still, rel=0.01)
+    rho_3g_dx = moving.rest_density * 3 * 9.8 * dx
+    for deeper, upper in zip(means, means[1:], strict=False):
+        assert deeper[0] - upper[0] == pytest.approx(rho_3g_dx, rel=0.02)

@@ -39,12 +39,14 @@ pub fn update_pressure<T: Real, K: Kernel>(
         .zip(walls.pr[r.clone()].par_iter_mut())
         .zip(walls.v_visc[r.clone()].par_iter_mut())
         .zip(
-            walls.x[r.clone()]
-                .par_iter()
-                .zip(walls.velocity[r].par_iter()),
+            walls.x[r.clone()].par_iter().zip(
+                walls.velocity[r.clone()]
+                    .par_iter()
+                    .zip(walls.acc[r].par_iter()),
+            ),
         )
         .with_min_len(256)
-        .for_each(|(((rho_w, pr_w), vv), (&xw, &vw))| {
+        .for_each(|(((rho_w, pr_w), vv), (&xw, (&vw, &aw)))| {
             let (mut sw, mut sp, mut sr, mut sv) = (T::ZERO, T::ZERO, T::V::ZERO, T::V::ZERO);
             if fluid_reach.is_some_and(|b| b.contains(xw)) {
                 for_each_neighbor_any(fluid.grid, fluid.x, xw, r2max, |j, xwj, r2| {
@@ -57,8 +59,9 @@ pub fn update_pressure<T: Real, K: Kernel>(
                 });
             }
             if sw > T::ZERO {
-                // walls move at constant velocity: a_w = 0
-                let p = eos.clamped((sp + g.dot(sr)) / sw);
+                // (g - a_w): an accelerating wall pushes the fluid (a_w = 0 at a constant
+                // velocity: then bitwise g)
+                let p = eos.clamped((sp + (g - aw).dot(sr)) / sw);
                 let rho = eos.density(p).max(T::from_f64(1e-3) * rho0);
                 *rho_w = rho;
                 *pr_w = p / (rho * rho);
