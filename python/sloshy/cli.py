@@ -534,7 +534,7 @@ def cmd_scenes(args) -> int:
         return 0
     if args.name in scenes.BUILTIN:
         func = args.name.replace("-", "_")
-        func = {"hydrostatic": "hydrostatic_tank"}.get(func, func)
+        func = {"hydrostatic": "hydrostatic_tank", "sloshing": "sloshing_tank"}.get(func, func)
         print(
             f"{args.name} is built in Python: help(sloshy.scenes.{func}); "
             f"`sloshy scenes {next(iter(files), '')}` prints a scene file to start from"

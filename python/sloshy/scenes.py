@@ -32,19 +32,25 @@ __all__ = [
     "PROBE_FIELDS",
     "BUILTIN_ARGS",
     "SceneError",
+    "SLOSHING_REFUSALS",
     "TANK_REFUSALS",
+    "WAVE_REFUSALS",
     "build",
     "dam_break",
     "default_wall_layers",
     "describe_scenes",
     "hydrostatic_tank",
     "load",
+    "piston_wave_height",
     "read_toml",
     "resolve",
     "run_options",
     "sample_polygon",
     "sample_polyline",
     "scene_files",
+    "sloshing_elevation",
+    "sloshing_tank",
+    "wave_maker",
 ]
 
 
@@ -139,6 +145,7 @@ def hydrostatic_tank(
     fluid_height: float,
     wall_layers: int | None = None,
     start: str = "hydrostatic",
+    motion: dict[str, Any] | None = None,
     **params: Any,
 ) -> SphWorld:
     """A width x height tank (walls as in :func:`dam_break`) filled wall to wall with fluid at
@@ -165,47 +172,217 @@ def hydrostatic_tank(
     along -y, where no such state exists) the fluid starts on the uncompressed lattice and
     falls into its equilibrium, ringing with pressure waves that nothing in a tank at rest
     damps quickly.
+
+    ``motion``, a motion law (see :meth:`SphWorld.add_boundary`), moves the whole tank by it
+    (a shaken tank: :func:`sloshing_tank`); the domain then defaults to None (unbounded).
     """
     if start not in ("hydrostatic", "lattice"):
         raise ValueError(f'start: must be "hydrostatic" or "lattice", got {start!r}')
     params.setdefault("solver", "delta_sph")
     params.setdefault("wall_model", "adami")
+    if motion is not None:
+        params.setdefault("domain", None)
     world, dx, layers = _tank(("width", "height"), width, height, wall_layers, params)
-    if params.get("sound_speed") is None:
-        # what the world derives from the lattice, before the rows are compressed (which would
-        # shorten the column it derives from)
-        offset = layers * dx
-        probe = SphWorld(**params)
-        probe.add_fluid(sample_lattice((offset, offset), (width - 2 * offset, fluid_height), dx))
-        params["sound_speed"] = probe.sound_speed
-        world, dx, layers = _tank(("width", "height"), width, height, wall_layers, params)
-    _whole("fluid_height", fluid_height, dx)
     offset = layers * dx
+    _whole("fluid_height", fluid_height, dx)
     inner_w, inner_h = width - 2 * offset, height - 2 * offset
     if fluid_height > inner_h + 1e-9:
         raise ValueError(
             f"fluid_height: {fluid_height} does not fit inside the walls (inner height {inner_h})"
         )
-    world.add_boundary(sample_box_walls((0.0, 0.0), (width, height), dx, layers))
     fluid = sample_lattice((offset, offset), (inner_w, fluid_height), dx)
+    if params.get("sound_speed") is None:
+        world, dx, layers = _tank(
+            ("width", "height"), width, height, wall_layers, _with_sound_speed(params, fluid)
+        )
+    world.add_boundary(sample_box_walls((0.0, 0.0), (width, height), dx, layers), motion=motion)
     _refuse_for_tank(world)
+    _add_at_rest(world, fluid, offset, start)
+    return world
+
+
+def _with_sound_speed(params: dict[str, Any], fluid: np.ndarray) -> dict[str, Any]:
+    """`params` with the sound speed a world derives from `fluid` on its lattice, before the
+    rows are compressed (which would shorten the column it derives from): the compressed
+    start and the world then share one stiffness."""
+    probe = SphWorld(**params)
+    probe.add_fluid(fluid)
+    params["sound_speed"] = probe.sound_speed
+    return params
+
+
+def _add_at_rest(world: SphWorld, fluid: np.ndarray, floor: float, start: str) -> None:
+    """Adds the lattice block `fluid`, whose rows stand on the floor's face at y = `floor`:
+    with ``start="hydrostatic"`` (and a gravity along -y without a ramp) each row compressed
+    to the Tait density of its depth (see :func:`hydrostatic_tank`), else as it is."""
     gx, gy = world.gravity
     if start == "lattice" or world.ramp_time > 0.0 or gx != 0.0 or gy >= 0.0:
         world.add_fluid(fluid)
-        return world
-    rows = int(round(fluid_height / dx))
-    ratio = _hydrostatic_compression(rows, dx, -gy, world.rest_density, world.stiffness,
-                                     world.gamma)  # fmt: skip
+        return
+    dx = world.spacing
+    row = np.rint((fluid[:, 1] - floor) / dx - 0.5).astype(int)
+    ratio = _hydrostatic_compression(int(row.max()) + 1, dx, -gy, world.rest_density,
+                                     world.stiffness, world.gamma)  # fmt: skip
     # rows from the floor up, each dx / ratio thick
     thickness = dx / ratio
-    centres = offset + np.cumsum(thickness) - 0.5 * thickness
-    row = np.rint((fluid[:, 1] - offset) / dx - 0.5).astype(int)
+    centres = floor + np.cumsum(thickness) - 0.5 * thickness
+    fluid = fluid.copy()
     fluid[:, 1] = centres[row]
     world.add_fluid(fluid)
     state = world.solver_state()
     if "densities" in state:
         world.set_solver_state({"densities": state["densities"] * ratio[row]})
+
+
+def sloshing_tank(
+    width: float = 1.0,
+    height: float = 0.8,
+    fluid_height: float = 0.5,
+    amplitude: float = 0.01,
+    period: float = 1.5,
+    wall_layers: int | None = None,
+    **params: Any,
+) -> SphWorld:
+    """A tank shaken sideways: a tank whose inside is width x height (its walls around it,
+    their outer corner at the origin, so the inside starts at x = y = wall_layers x spacing),
+    filled fluid_height deep from the hydrostatic start of :func:`hydrostatic_tank` (the
+    same refusals), whose walls follow the motion law x(t) = amplitude (cos(2 pi t / period)
+    - 1), starting at rest. Unless given: delta-SPH, Adami walls, the quintic spline, spacing
+    0.02, an adaptive time step and water's viscosity, 1e-6 m^2/s (the default 0.08 damps the
+    sloshing within a second: measured, a wall elevation of 6 mm against theory's 41).
+
+    Linear potential theory gives the sloshing it excites (Faltinsen & Timokha 2009,
+    "Sloshing", ch. 5): the first mode's period is 2 pi / sqrt(g k tanh(k h)), k = pi / width
+    (1.18 s for the defaults, against the forcing's 1.5 s), and :func:`sloshing_elevation`
+    the elevation at the left wall. The options measured not to follow it (the first mode
+    more than 10 % RMS off over 6 s, tests/test_wave_scenes.py) are refused before the first
+    step, as :data:`SLOSHING_REFUSALS` says.
+    """
+    if not (isinstance(amplitude, numbers.Real) and math.isfinite(amplitude)):
+        raise ValueError(f"amplitude: must be a finite number, got {amplitude!r}")
+    if not (isinstance(period, numbers.Real) and math.isfinite(period) and period > 0):
+        raise ValueError(f"period: must be a positive number, got {period!r}")
+    for name, value in (("width", width), ("height", height)):
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: must be a positive number, got {value!r}")
+    params.setdefault("spacing", 0.02)
+    params.setdefault("time_step", "adaptive")
+    params.setdefault("viscosity", 1e-6)
+    params.setdefault("kernel", "quintic_spline")
+    probe = SphWorld(**(params | {"domain": None}))
+    wall = _layers("wall_layers", wall_layers, probe) * probe.spacing
+    outer = (width + 2 * wall, height + 2 * wall)
+    reach = 2.0 * abs(amplitude)  # x(t) spans [-2 amplitude, 0]
+    lo = -reach if amplitude > 0 else 0.0
+    params.setdefault("domain", (lo, 0.0, lo + outer[0] + reach, outer[1]))
+    law = {"sine": {"amplitude": (amplitude, 0.0), "period": period, "phase": math.pi / 2}}
+    world = hydrostatic_tank(*outer, fluid_height, wall_layers, motion=law, **params)
+    _refuse(world, SLOSHING_REFUSALS, "sloshing")
     return world
+
+
+def sloshing_elevation(
+    t: np.ndarray,
+    width: float,
+    depth: float,
+    amplitude: float,
+    period: float,
+    g: float = 9.8,
+    modes: int = 50,
+) -> np.ndarray:
+    """Linear potential theory's free-surface elevation at the left wall of a rectangular tank
+    (width, fluid depth) moved sideways by x(t) = amplitude (cos(w t) - 1), w = 2 pi / period,
+    from rest: the sum over the antisymmetric modes n = 1, 3, ... (k_n = n pi / width,
+    w_n^2 = g k_n tanh(k_n depth)) of beta_n'' + w_n^2 beta_n = (w_n^2 / g) (4 width /
+    (n pi)^2) x'', whose solution from rest is beta_n = F_n (cos(w t) - cos(w_n t)) /
+    (w_n^2 - w^2) with F_n = -(w_n^2 / g) (4 width / (n pi)^2) amplitude w^2 (derived as in
+    Faltinsen & Timokha 2009, ch. 5, for a forced rectangular tank; the right wall's elevation
+    is its negative)."""
+    t = np.asarray(t, dtype=float)
+    w = 2.0 * math.pi / period
+    out = np.zeros_like(t)
+    for n in range(1, 2 * modes, 2):
+        k = n * math.pi / width
+        wn2 = g * k * math.tanh(k * depth)
+        f = -(wn2 / g) * (4.0 * width / (n * math.pi) ** 2) * amplitude * w * w
+        out += f * (np.cos(w * t) - np.cos(math.sqrt(wn2) * t)) / (wn2 - w * w)
+    return out
+
+
+def wave_maker(
+    length: float = 6.0,
+    depth: float = 0.5,
+    height: float = 1.0,
+    stroke: float = 0.05,
+    period: float = 1.2,
+    wall_layers: int | None = None,
+    start: str = "hydrostatic",
+    **params: Any,
+) -> SphWorld:
+    """A piston wave maker: a flume `length` long filled `depth` deep, a vertical piston at
+    its upstream end (x = 0) moving x(t) = (stroke / 2) (1 - cos(2 pi t / period)) from rest,
+    and a vertical wall at its far end, which reflects the waves (they are back at the
+    middle of the default flume after about 9 s). The fluid starts at rest as in
+    :func:`hydrostatic_tank` (with its refusals). Unless given: delta-SPH, Adami walls, the
+    quintic spline, spacing 0.02, an adaptive time step and water's viscosity, 1e-6 m^2/s.
+
+    Linear wave-maker theory (Biesel & Suquet 1951; Dean & Dalrymple 1991, sec. 6.3) gives the
+    height of the progressive waves away from the piston: H / stroke = 2 (cosh 2kh - 1) /
+    (sinh 2kh + 2kh), k from w^2 = g k tanh(k h) (:func:`piston_wave_height`: 7.1 cm for the
+    defaults). The options measured not to make it (more than 10 % off at a gauge 1, 2 or 3 m
+    from the piston, tests/test_wave_scenes.py) are refused before the first step, as
+    :data:`WAVE_REFUSALS` says.
+    """
+    for name, value in (("length", length), ("depth", depth), ("period", period)):
+        if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: must be a positive number, got {value!r}")
+    if not (isinstance(stroke, numbers.Real) and math.isfinite(stroke) and stroke >= 0):
+        raise ValueError(f"stroke: must be a number >= 0, got {stroke!r}")
+    if start not in ("hydrostatic", "lattice"):
+        raise ValueError(f'start: must be "hydrostatic" or "lattice", got {start!r}')
+    params.setdefault("spacing", 0.02)
+    params.setdefault("time_step", "adaptive")
+    params.setdefault("viscosity", 1e-6)
+    params.setdefault("kernel", "quintic_spline")
+    params.setdefault("solver", "delta_sph")
+    params.setdefault("wall_model", "adami")
+    world = SphWorld(**params)
+    dx = world.spacing
+    for name, value in (("length", length), ("depth", depth), ("height", height)):
+        _whole(name, value, dx)
+    if not depth < height:
+        raise ValueError(f"height: must be above the depth {depth}, got {height!r}")
+    layers = _layers("wall_layers", wall_layers, world)
+    wall = layers * dx
+    params.setdefault("domain", (-wall, -wall, length + wall, height))
+    fluid = sample_lattice((0.0, 0.0), (length, depth), dx)
+    if params.get("sound_speed") is None:
+        _with_sound_speed(params, fluid)
+    world = SphWorld(**params)
+    # the floor (under the piston too), the far wall, then the piston: layers to the left of
+    # each polyline's direction of travel
+    world.add_boundary(sample_polyline([(length + wall, 0.0), (-wall, 0.0)], dx, layers))
+    world.add_boundary(sample_polyline([(length, height), (length, 0.0)], dx, layers))
+    law = {"sine": {"amplitude": (stroke / 2, 0.0), "period": period, "phase": -math.pi / 2}}
+    world.add_boundary(sample_polyline([(0.0, 0.0), (0.0, height)], dx, layers), motion=law)
+    _refuse_for_tank(world)
+    _refuse(world, WAVE_REFUSALS, "waves")
+    _add_at_rest(world, fluid, 0.0, start)
+    return world
+
+
+def piston_wave_height(stroke: float, period: float, depth: float, g: float = 9.8) -> float:
+    """The height of the waves a piston of this stroke and period makes in water this deep,
+    by linear wave-maker theory (Biesel & Suquet 1951; Dean & Dalrymple 1991, eq. 6.23):
+    H = stroke 2 (cosh 2kh - 1) / (sinh 2kh + 2kh), k the root of w^2 = g k tanh(k h)."""
+    w2 = (2.0 * math.pi / period) ** 2
+    k = w2 / g  # deep-water guess, then Newton on f(k) = g k tanh(k h) - w^2
+    for _ in range(50):
+        th = math.tanh(k * depth)
+        f = g * k * th - w2
+        k -= f / (g * th + g * k * depth * (1.0 - th * th))
+    kh2 = 2.0 * k * depth
+    return stroke * 2.0 * (math.cosh(kh2) - 1.0) / (math.sinh(kh2) + kh2)
 
 
 #: What does not hold a tank at rest, measured in the built-in "hydrostatic" scene (24 x 16,
@@ -246,12 +423,57 @@ TANK_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
 }
 
 
+#: What does not follow linear sloshing theory in the built-in "sloshing" scene (its
+#: defaults otherwise: 1 m x 0.5 m of water, dx = 0.02, shaken 1 cm at 1.5 s), beyond what
+#: TANK_REFUSALS already refuses: the first mode more than 10 % RMS off the modal solution
+#: over 6 s (tests/test_wave_scenes.py). Measured: delta-SPH with the quintic spline 2.2 % (Adami
+#: walls) and 2.3 % (summation walls), with the Wendland C2 kernel 4.2 and 4.8 %.
+SLOSHING_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
+    ("delta_sph", None, "cubic_spline"): (
+        "the cubic spline (h = 1.3 dx) damps the sloshing: measured, the first mode 18 to 19 % "
+        "RMS off linear theory over 6 s, its free oscillation fading within seconds; use "
+        'kernel="quintic_spline" (the scene\'s default: 2.2 %) or "wendland_c2" (4.2 to 4.8 %)'
+    ),
+    ("wcsph", "adami", "quintic_spline"): (
+        "wcsph damps the sloshing more than delta-SPH: measured, the first mode 10.8 % RMS off "
+        'linear theory over 6 s; use solver="delta_sph" (the scene\'s default: 2.2 %)'
+    ),
+}
+
+#: What does not make the waves of linear wave-maker theory in the built-in "wave-maker"
+#: scene (a 6 m flume 0.5 m deep, dx = 0.02, stroke 5 cm at 1.2 s), beyond TANK_REFUSALS: the
+#: first-harmonic wave height more than 10 % off Biesel's at a gauge 1, 2 or 3 m from the
+#: piston (tests/test_wave_scenes.py). Measured (x = 1, 2, 3 m): delta-SPH with the quintic
+#: spline -5.3, +0.9, +5.0 % (Adami walls) and -7.2, -0.5, +4.4 % (summation walls), with the
+#: Wendland C2 kernel -7.5, -4.4, -3.0 % and -8.0, -3.9, -3.0 %.
+WAVE_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
+    ("delta_sph", None, "cubic_spline"): (
+        "the cubic spline (h = 1.3 dx) damps the waves as they travel: measured, their height "
+        "11 to 14 % below Biesel's 1 m from the piston, 17 to 21 % at 2 m and 23 to 30 % at "
+        '3 m; use kernel="quintic_spline" (the scene\'s default) or "wendland_c2"'
+    ),
+    ("wcsph", "adami", "quintic_spline"): (
+        "wcsph damps the waves more than delta-SPH: measured, their height 10, 12 and 14 % "
+        "below Biesel's 1, 2 and 3 m from the piston; use solver=\"delta_sph\" (the scene's "
+        "default)"
+    ),
+}
+
+
 def _refuse_for_tank(world: SphWorld) -> None:
     """Warns (raises under preflight="error") for a combination in TANK_REFUSALS."""
+    _refuse(world, TANK_REFUSALS, "tank_at_rest")
+
+
+def _refuse(
+    world: SphWorld, refusals: dict[tuple[str, str | None, str | None], str], code: str
+) -> None:
+    """Warns (raises under preflight="error") for the world's (solver, wall model, kernel) in
+    `refusals` (None: any), as a pre-flight finding `code`."""
     mode = world.parameters()["preflight"]
     if mode == "off":
         return
-    for (solver, wall, kernel), why in TANK_REFUSALS.items():
+    for (solver, wall, kernel), why in refusals.items():
         if (
             world.solver == solver
             and wall in (None, world.wall_model)
@@ -263,11 +485,11 @@ def _refuse_for_tank(world: SphWorld) -> None:
         ):
             if mode == "error":
                 err = PreflightError(
-                    f"pre-flight checks failed (nothing was stepped):\ntank_at_rest: {why}"
+                    f"pre-flight checks failed (nothing was stepped):\n{code}: {why}"
                 )
-                err.findings = [("tank_at_rest", why)]
+                err.findings = [(code, why)]
                 raise err
-            warnings.warn(PreflightWarning(f"tank_at_rest: {why}"), stacklevel=3)
+            warnings.warn(PreflightWarning(f"{code}: {why}"), stacklevel=4)
 
 
 def _hydrostatic_compression(
@@ -963,12 +1185,24 @@ BUILTIN = {
         {"until": 5.0, "every": 100},
         "a 24 x 16 tank filled 8 deep, starting in hydrostatic equilibrium, 5 s",
     ),
+    "sloshing": (
+        lambda **kw: sloshing_tank(**kw),
+        {"until": 10.0, "frame_time": 0.05},
+        "a 1 m tank filled 0.5 m deep, shaken sideways 1 cm at a 1.5 s period, 10 s",
+    ),
+    "wave-maker": (
+        lambda **kw: wave_maker(**kw),
+        {"until": 10.0, "frame_time": 0.05},
+        "a piston makes 7 cm waves at a 1.2 s period in a 6 m flume 0.5 m deep, 10 s",
+    ),
 }
 
 #: The keyword arguments each built-in scene takes besides SphWorld's.
 BUILTIN_ARGS = {
     "dam-break": ("res_x", "res_y", "fluid_width", "fluid_height", "wall_layers"),
     "hydrostatic": ("wall_layers", "start"),
+    "sloshing": ("width", "height", "fluid_height", "amplitude", "period", "wall_layers"),
+    "wave-maker": ("length", "depth", "height", "stroke", "period", "wall_layers", "start"),
 }
 
 _SCENE_FILES = Path(__file__).parent / "scene_files"
