@@ -146,3 +146,129 @@ def test_zero_gravity_once_running_and_the_checks_that_follow():
     w.viscosity = 0.0  # off: nothing left to refuse
     w.step()
     assert w.steps == 3
+
+
+# A tilting tank in a scene file: gravity turns by 10 degrees at t = 0.05, the viscosity
+# drops at 0.1 (entries out of time order: they apply in time order).
+TILT = """
+[world]
+spacing = 0.1
+wall_model = "adami"
+{time_step}
+
+[[box]]
+lower = [-0.3, -0.3]
+size = [3.0, 2.6]
+layers = 3
+
+[[fluid]]
+lower = [0.0, 0.0]
+size = [1.2, 1.2]
+
+[[change]]
+time = 0.1
+viscosity = 0.01
+
+[[change]]
+time = 0.05
+gravity = [1.7018, -9.6514]
+"""
+
+
+def _by_hand(world, t_end):
+    """The tilting tank's changes applied from Python, one property assignment each."""
+    world.step_until(0.05)
+    world.gravity = (1.7018, -9.6514)
+    world.step_until(0.1)
+    world.viscosity = 0.01
+    world.step_until(t_end)
+    return world
+
+
+@pytest.mark.parametrize("time_step", ["", 'time_step = "adaptive"'])
+def test_scene_file_changes_are_the_assignments_at_their_times(tmp_path, time_step):
+    """[[change]] entries (gravity, body force, viscosity set during a run) applied by
+    scenes.advance, as `sloshy run` and sweeps do: bitwise the world whose properties are
+    assigned at those times from Python (a fixed dt lands on the step nearest each time, as
+    step_until does; an adaptive step shortens to land on it)."""
+    path = tmp_path / "tilt.toml"
+    path.write_text(TILT.format(time_step=time_step))
+    world, run = sloshy.scenes.load(path)
+    assert [c["time"] for c in run["changes"]] == [0.05, 0.1]
+    sloshy.scenes.advance(world, run["changes"], until=0.2)
+    by_hand = _by_hand(sloshy.scenes.load(path)[0], 0.2)
+    assert world.steps == by_hand.steps
+    np.testing.assert_array_equal(world.positions, by_hand.positions)
+    assert tuple(world.gravity) == (1.7018, -9.6514) and world.viscosity == 0.01
+    # the fluid has felt the tilt: it drifts along +x
+    assert world.linear_momentum()[0] > 0
+    if not time_step:  # a fixed dt: the same by steps
+        stepped, run = sloshy.scenes.load(path)
+        sloshy.scenes.advance(stepped, run["changes"], steps=by_hand.steps)
+        np.testing.assert_array_equal(stepped.positions, by_hand.positions)
+
+
+def test_sloshy_run_applies_the_changes_and_a_resumed_run_goes_on_with_them(tmp_path, capsys):
+    """`sloshy run` stopped before the second change and resumed past it: the frames' states
+    are those of one run with the assignments made by hand (run.json keeps the changes)."""
+    from sloshy.cli import main
+
+    path = tmp_path / "tilt.toml"
+    path.write_text(TILT.format(time_step=""))
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--until", "0.075", "--every", "25", "--out", str(out),
+                 "--no-render"]) == 0  # fmt: skip
+    assert main(["run", "--resume", str(out / "checkpoint.npz"), "--until", "0.2",
+                 "--no-render"]) == 0  # fmt: skip
+    last = sloshy.io.read_frames(out)[-1]
+    by_hand = _by_hand(sloshy.scenes.load(path)[0], 0.2)
+    assert last["step"] == by_hand.steps
+    np.testing.assert_array_equal(last["positions"][last["kind"] == 0], by_hand.positions)
+
+
+@pytest.mark.parametrize(
+    ("entry", "message"),
+    [
+        ("time = 0.1\nsound_speed = 30", r"change\[0\]\.sound_speed: unknown key; known: time"),
+        ("time = 0\ngravity = [0, -1]", r"change\[0\]\.time: must be a positive number"),
+        ("gravity = [0, -1]", r"change\[0\]\.time: must be a positive number .* got None"),
+        ("time = 0.1", r"change\[0\]: sets nothing; give gravity, body_force, viscosity"),
+        ("time = 0.1\ngravity = [1]", r"s\.toml:\d+: change\[0\]\.gravity: "),
+        ("time = 0.1\nviscosity = -1", r"s\.toml:\d+: change\[0\]\.viscosity: "),
+    ],
+)
+def test_bad_changes_name_the_line_and_key(tmp_path, entry, message):
+    path = tmp_path / "s.toml"
+    path.write_text(TILT.format(time_step="").split("[[change]]")[0] + "[[change]]\n" + entry)
+    with pytest.raises(sloshy.scenes.SceneError, match=message):
+        sloshy.scenes.load(path)
+
+
+def test_sweeps_and_data_sets_apply_the_scene_changes(tmp_path):
+    """A sweep of the tilting tank (two wall slips) ends where the assignments by hand end,
+    and a data set of it stores those runs' frames."""
+    import h5py
+
+    from sloshy.dataset import make_dataset
+    from sloshy.sweep import run_sweep
+
+    (tmp_path / "tilt.toml").write_text(TILT.format(time_step=""))
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text('[sweep]\nscene = "tilt.toml"\nsteps = 400\nout = "t.csv"\n\n'
+                     '[grid]\n"world.wall_slip" = ["no-slip", "free-slip"]\n')  # fmt: skip
+    rows, _ = run_sweep(sweep, processes=False, progress=False)
+    finals = []
+    for row in rows:
+        spec, _ = sloshy.scenes.read_toml(tmp_path / "tilt.toml")
+        spec["world"] |= {"wall_slip": row["world.wall_slip"], "threads": 1}
+        by_hand = _by_hand(sloshy.scenes.build(spec)[0], 400 * 5e-4)
+        assert row["status"] == "ok" and row["steps"] == by_hand.steps
+        assert row["kinetic_energy"] == by_hand.kinetic_energy()
+        finals.append(by_hand.positions.astype(np.float32))
+    sweep.write_text(sweep.read_text() + "\n[dataset]\nsplits = {train = 1.0}\nevery = 100\n")
+    out, _, _ = make_dataset(sweep, tmp_path / "ds", processes=False, progress=False)
+    with h5py.File(out / "train.h5") as f:
+        last = [g["position"][-1, : len(finals[0])] for g in f.values()]
+    assert len(last) == 2
+    matched = [[np.array_equal(a, b) for b in finals] for a in last]
+    assert sorted(m.index(True) for m in matched) == [0, 1], matched

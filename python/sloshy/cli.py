@@ -115,8 +115,9 @@ def _probe_csv(out: Path, info: dict, append: bool, world: SphWorld) -> _ProbeCs
 
 
 def _probe_info(run: dict) -> dict:
-    """The scene's probes, for run.json (so that --resume samples them too)."""
-    return {"probes": run["probes"]} if run.get("probes") else {}
+    """The scene's probes and changes, for run.json (so that --resume samples and applies
+    them too)."""
+    return {key: run[key] for key in ("probes", "changes") if run.get(key)}
 
 
 #: What `sloshy run` renders into its output folder; a new run removes them first, so that an
@@ -295,8 +296,11 @@ def _run_adaptive(args, world, run, name, out, fmt) -> int:
     )
     eps = 1e-9 * frame_time
 
+    changes = run.get("changes", [])
+
     def advance() -> None:
-        world.step_until(min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end))
+        to = min((math.floor(world.time / frame_time + 1e-9) + 1) * frame_time, t_end)
+        scenes.advance(world, changes, until=to)
 
     on_grid = abs(world.time / frame_time - round(world.time / frame_time)) < 1e-9
     info = {"frame_time": frame_time, "until": t_end, **_probe_info(run)}
@@ -377,10 +381,13 @@ def cmd_run(args) -> int:
     )
 
     # a resumed run continues the series there (dropping frames after the checkpoint)
+    changes = run.get("changes", [])
+
     def advance() -> None:
         # frames at multiples of `every` steps (so a resumed run keeps the cadence) and at the
         # end
-        world.step(min((world.steps // every + 1) * every, end_step) - world.steps)
+        n = min((world.steps // every + 1) * every, end_step) - world.steps
+        scenes.advance(world, changes, steps=n)
 
     info = {"every": every, "until": t_end, **_probe_info(run)}
     return _drive(

@@ -41,8 +41,8 @@ from typing import Any
 import numpy as np
 
 from .progress import Progress
-from .scenes import SceneError, _Locator, read_toml
-from .sweep import SweepInterrupted, _canonical, build_world, configs, dask_client
+from .scenes import SceneError, _Locator, advance, read_toml
+from .sweep import SweepInterrupted, _canonical, build_run, build_world, configs, dask_client
 
 #: The keys of a sweep file's [dataset] section.
 DATASET_KEYS = {
@@ -153,14 +153,14 @@ def run_trajectory(config: dict[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {"run": config["run"], "warnings": "", "status": "ok", "error": ""}
     start = time.perf_counter()
     try:
-        world = build_world(config)
+        world, changes = build_run(config)
         out["warnings"] = "; ".join(code for code, _ in world.check())
         world.skip_preflight()
         every, frames = config["dataset_every"], config["dataset_frames"]
         position = np.empty((frames, world.n_fluid + world.n_boundary, 2), np.float32)
         position[0] = _positions(world)
         for k in range(1, frames):
-            world.step(every)
+            advance(world, changes, steps=every)
             position[k] = _positions(world)
         out |= {"position": position, "particle_type": particle_types(world)}
         out |= {"n_fluid": world.n_fluid, "n_boundary": world.n_boundary, "steps": world.steps}

@@ -7,6 +7,7 @@ Every builder takes the world's keyword parameters (``h``, ``dt``, ``precision``
 from __future__ import annotations
 
 import bisect
+import copy
 import math
 import numbers
 import re
@@ -35,6 +36,8 @@ __all__ = [
     "SLOSHING_REFUSALS",
     "TANK_REFUSALS",
     "WAVE_REFUSALS",
+    "CHANGE_KEYS",
+    "advance",
     "build",
     "dam_break",
     "default_wall_layers",
@@ -524,6 +527,7 @@ SECTIONS = {
     "emitter": "open inflow: a line (start, end) emitting rows at velocity; spacing",
     "outlet": "open outflow: a box (lower, upper) whose fluid is removed each step",
     "probe": "field probes (probes.csv of `sloshy run`): points or line, name, fields",
+    "change": "parameters set during a run: time, and gravity, body_force or viscosity",
 }
 _KEYS = {
     "run": {"until", "steps", "every", "frame_time", "format"},
@@ -534,6 +538,7 @@ _KEYS = {
     "emitter": {"start", "end", "velocity", "spacing"},
     "outlet": {"lower", "upper"},
     "probe": {"points", "line", "name", "fields"},
+    "change": {"time", *("gravity", "body_force", "viscosity")},
 }
 _LINE_KEYS = {"start", "end", "n"}
 #: The fields a probe samples (SphWorld.sample's names), in the order of probes.csv's columns.
@@ -922,7 +927,102 @@ def build(
     probes = _probes(spec.get("probe", []), world, where)
     if probes:
         run["probes"] = probes
+    changes = _changes(spec.get("change", []), world, where)
+    if changes:
+        run["changes"] = changes
     return world, run
+
+
+#: What a [[change]] entry may set: the parameters a live world takes between steps.
+CHANGE_KEYS = ("gravity", "body_force", "viscosity")
+
+
+def _changes(entries: Any, world: SphWorld, where: _Locator) -> list[dict[str, Any]]:
+    """The [[change]] entries as {"time", and the parameters it sets}, in time order, each
+    checked by setting it, in that order, on a copy of the world (so that a value the world
+    refuses fails here, naming its line, not in the middle of a run)."""
+    if isinstance(entries, dict):
+        entries = [entries]
+    out: list[tuple[int, dict[str, Any]]] = []
+    for i, entry in enumerate(entries):
+        label = f"change[{i}]"
+        if not isinstance(entry, dict):
+            raise SceneError(f"{where.where('change', i, None)}{label}: must be a table")
+        for key in entry:
+            if key not in _KEYS["change"]:
+                raise SceneError(
+                    f"{where.where('change', i, key)}{label}.{key}: unknown key; known: time, "
+                    f"{', '.join(CHANGE_KEYS)} (the parameters a running world takes)"
+                )
+        t = entry.get("time")
+        if not (_is_number(t) and math.isfinite(t) and t > 0):
+            at = where.where("change", i, "time" if "time" in entry else None)
+            raise SceneError(
+                f"{at}{label}.time: must be a positive number (simulated time), got {t!r}"
+            )
+        if not set(entry) - {"time"}:
+            raise SceneError(
+                f"{where.where('change', i, None)}{label}: sets nothing; give "
+                + ", ".join(CHANGE_KEYS)
+            )
+        out.append((i, dict(entry)))
+    out.sort(key=lambda c: c[1]["time"])  # stable: entries of one time in file order
+    probe = copy.deepcopy(world) if out else world
+    for i, change in out:
+        for key, value in change.items():
+            if key == "time":
+                continue
+            try:
+                setattr(probe, key, value)
+            except (TypeError, ValueError) as e:
+                msg = str(e)
+                detail = msg if msg.startswith(f"{key}:") else f"{key}: {msg}"
+                raise SceneError(f"{where.where('change', i, key)}change[{i}].{detail}") from None
+    return [c for _, c in out]
+
+
+def advance(
+    world: SphWorld,
+    changes: list[dict[str, Any]],
+    *,
+    until: float | None = None,
+    steps: int | None = None,
+) -> None:
+    """Steps `world` to time `until` (as ``step_until``) or by `steps` steps (a fixed dt),
+    applying on the way each of `changes` (a scene's ``run["changes"]``) when its time comes:
+    at the step boundary nearest to it with a fixed dt (as ``step_until`` rounds), exactly at
+    it with an adaptive one (whose step shortens to land there). A change the world is past
+    is taken as applied: a run resumed from a checkpoint holds the parameters it set."""
+    if (until is None) == (steps is None):
+        raise TypeError("advance: give until or steps")
+    fixed = world.time_step == "fixed"
+    if steps is not None and not fixed:
+        raise TypeError("advance: an adaptive world steps to a time: give until")
+    end_step = world.steps + steps if steps is not None else None
+    for change in changes:
+        t = change["time"]
+        if fixed:
+            n = round((t - world.time) / world.dt)  # steps to the nearest boundary
+            if n < 1:
+                continue  # passed
+            if end_step is not None and world.steps + n > end_step:
+                break
+            if until is not None and t > until:
+                break
+            world.step(n)
+        else:
+            if t <= world.time + 1e-9 * max(1.0, abs(t)):
+                continue  # passed
+            if t > until:
+                break
+            world.step_until(t)
+        for key, value in change.items():
+            if key != "time":
+                setattr(world, key, value)
+    if end_step is not None:
+        world.step(end_step - world.steps)
+    else:
+        world.step_until(until)
 
 
 def _fluid_form(entry: dict[str, Any]) -> str:

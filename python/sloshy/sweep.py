@@ -68,6 +68,7 @@ from .scenes import (
     read_toml,
     resolve,
 )
+from .scenes import advance as advance_world  # (sweep.py has its own advance functions)
 
 #: The keys of a sweep file's [sweep] section.
 SWEEP_KEYS = {
@@ -107,25 +108,31 @@ def _set(spec: dict, key: str, value: Any) -> None:
 
 def build_world(config: dict[str, Any]) -> SphWorld:
     """The world of one run configuration (one thread unless the run sets threads)."""
+    return build_run(config)[0]
+
+
+def build_run(config: dict[str, Any]) -> tuple[SphWorld, list[dict[str, Any]]]:
+    """The world of one run configuration and its scene's [[change]] entries (see
+    scenes.advance)."""
     if config["builtin"] is not None:
         builder, _, _ = BUILTIN[config["builtin"]]
         kwargs = {k.split(".", 1)[1]: v for k, v in config["overrides"].items()}
         kwargs.setdefault("threads", 1)
-        return builder(**kwargs)
+        return builder(**kwargs), []
     spec = copy.deepcopy(config["spec"])
     for k, v in config["overrides"].items():
         _set(spec, k, v)
     spec.setdefault("world", {}).setdefault("threads", 1)
     spec.pop("run", None)  # the sweep's own until, steps and frames apply
-    world, _ = build(spec, name=config["scene_name"])
-    return world
+    world, run = build(spec, name=config["scene_name"])
+    return world, run.get("changes", [])
 
 
 def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
     """Builds and runs one configuration, filling `row`; raises on failure."""
     import numpy as np
 
-    world = build_world(config)
+    world, changes = build_run(config)
     # the pre-flight checks, run here (thread-safe, unlike catching warnings) into the row
     row["warnings"] = "; ".join(code for code, _ in world.check())
     world.skip_preflight()
@@ -139,11 +146,11 @@ def _execute(config: dict[str, Any], row: dict[str, Any]) -> None:
         # fixed dt: k steps; adaptive dt: up to the frame's time (steps vary in size)
         until = float(config["until"])
         if adaptive and config.get("frame_time"):
-            world.step_until(min(until, frame * config["frame_time"]))
+            advance_world(world, changes, until=min(until, frame * config["frame_time"]))
         elif adaptive:
-            world.step_until(until * frame / frames)
+            advance_world(world, changes, until=until * frame / frames)
         else:
-            world.step(k)
+            advance_world(world, changes, steps=k)
 
     if config.get("frames"):
         from . import io
