@@ -357,6 +357,45 @@ impl<T: Real> Walls<T> {
         self.apply_laws(t, true);
     }
 
+    /// Makes the particles with insertion index in `ids` (all when None) follow `law` (in
+    /// local coordinates) from time `t` on, from where they are: a moving particle's anchor
+    /// becomes the point the law takes to its position at `t`, one in place keeps its
+    /// position as its anchor. With None they follow no law from now on and stand still
+    /// where they are (velocity zero). The caller re-sorts (the law recomputes the moving
+    /// ones' positions, to round-off).
+    pub fn set_law(&mut self, ids: Option<&[usize]>, law: Option<Motion>, t: f64) {
+        let mut pick = vec![ids.is_none(); self.x.len()];
+        for &i in ids.unwrap_or(&[]) {
+            pick[i] = true;
+        }
+        let k = law.as_ref().map(|_| self.laws.len() as u32);
+        for slot in 0..self.x.len() {
+            if !pick[self.id[slot] as usize] {
+                continue;
+            }
+            match (&law, k) {
+                (Some(m), Some(k)) => {
+                    self.law[slot] = k;
+                    self.anchor[slot] = if self.moving[slot] {
+                        let x = crate::real::vec_to::<T>(self.x[slot]);
+                        crate::real::vec_from::<T>(m.anchor_of(x, t))
+                    } else {
+                        self.x[slot]
+                    };
+                }
+                _ => {
+                    self.law[slot] = NO_LAW;
+                    self.velocity[slot] = T::V::ZERO;
+                    self.acc[slot] = T::V::ZERO;
+                }
+            }
+        }
+        if let Some(m) = law {
+            self.laws.push(m);
+        }
+        self.apply_laws(t, true);
+    }
+
     /// Whether any particle follows a motion law.
     pub fn has_laws(&self) -> bool {
         !self.laws.is_empty()

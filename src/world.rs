@@ -612,6 +612,56 @@ impl<T: Real, K: Kernel> World<T, K> {
         Ok(())
     }
 
+    /// Makes the wall particles with insertion indices `ids` (all when None) follow `motion`
+    /// from now on, from where they are (a live world: a wave maker that starts, a stirrer
+    /// that changes its law), or with None no law (they stand still where they are). Checked
+    /// as [`World::add_walls_with_motion`] checks a law; on an error nothing changes. The
+    /// walls' velocity (and a moving wall's position) is the law's from the next step; the
+    /// time-step checks run again before it, all the pre-flight checks before the first step.
+    pub fn set_wall_motion(
+        &mut self,
+        ids: Option<&[usize]>,
+        motion: Option<Motion>,
+    ) -> Result<(), SphError> {
+        if let Some(m) = &motion {
+            m.validate()?;
+            if matches!(m, Motion::Rotate { .. }) && self.periods.iter().any(Option::is_some) {
+                return Err(SphError::invalid(
+                    "motion",
+                    "a rotation is not supported in a periodic world (a body across the seam \
+                     has no one centre to turn about); translations are",
+                ));
+            }
+        }
+        if let Some(bad) = ids.and_then(|ids| ids.iter().find(|&&i| i >= self.n_boundary())) {
+            return Err(SphError::invalid(
+                "indices",
+                format!(
+                    "{bad} is not a boundary particle (there are {})",
+                    self.n_boundary()
+                ),
+            ));
+        }
+        let origin = self.origin;
+        let local_law = motion.as_ref().map(|m| match m {
+            Motion::Rotate { centre, turn } => Motion::Rotate {
+                centre: [centre[0] - origin[0], centre[1] - origin[1]],
+                turn: turn.clone(),
+            },
+            m => m.clone(),
+        });
+        self.walls.set_law(ids, local_law, self.time);
+        if let Some(m) = motion {
+            self.motions.push(m);
+        }
+        self.rebuild_walls();
+        self.walls.drop_fluid_lists();
+        self.fresh = false;
+        self.recheck_time_step();
+        self.derive_from_scene();
+        Ok(())
+    }
+
     /// Before the first step, a sound speed ([`SoundSpeedRule::Scene`]) and an adaptive step's
     /// cap ([`Params::dt_from_scene`]) derived from the scene follow the particles present:
     /// called whenever fluid or walls are added or a wall's velocity is set. From the first

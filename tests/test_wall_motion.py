@@ -337,3 +337,71 @@ def test_an_accelerating_tank_is_a_tank_at_rest_under_a_stronger_gravity():
     rho_3g_dx = moving.rest_density * 3 * 9.8 * dx
     for deeper, upper in zip(means, means[1:], strict=False):
         assert deeper[0] - upper[0] == pytest.approx(rho_3g_dx, rel=0.02)
+
+
+def _paddle_world(threads: int = 2) -> tuple[sloshy.SphWorld, np.ndarray]:
+    """A tank at rest with a paddle (a column of wall particles) that starts without a law."""
+    w = sloshy.SphWorld(spacing=DX, gravity=(0.0, -9.81), threads=threads, domain=(-1, -1, 3, 3))
+    w.add_boundary(sloshy.sample_box_walls((0, 0), (2, 1.5), DX, 3))
+    paddle = w.add_boundary(sloshy.sample_polyline([(0.6, 0.3), (0.6, 1.0)], DX, 2), moving=True)
+    w.add_fluid(sloshy.sample_lattice((0.7, 0.3), (1.0, 0.5), DX))
+    return w, paddle
+
+
+def test_a_law_set_on_a_live_world_moves_the_walls_from_where_they_are():
+    """set_boundary_motion: a paddle at rest until t = 0.2, then on the sine law from where it
+    is (x(t) = x(0.2) + d(t) - d(0.2), velocity the law's), then released at t = 0.5 (it
+    stands still there); the box, given no law, is not touched."""
+    w, paddle = _paddle_world()
+    w.step_until(0.2)
+    x0, t0 = w.boundary_positions[paddle], w.time
+    box = w.boundary_positions[: paddle[0]]
+    w.set_boundary_motion(SINE, paddle)
+    w.step_until(0.5)
+    d, v = _sine(w.time)
+    d0, _ = _sine(t0)
+    np.testing.assert_allclose(w.boundary_positions[paddle], x0 + d - d0, atol=1e-12)
+    np.testing.assert_allclose(w.boundary_velocities[paddle], np.tile(v, (len(paddle), 1)),
+                               atol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(w.boundary_positions[: paddle[0]], box)
+    motions = w.boundary_motions()
+    assert motions["motions"] == [SINE] and set(motions["law"][paddle]) == {0}
+    # released: no law, at rest where it was
+    w.set_boundary_motion(None, paddle)
+    here = w.boundary_positions[paddle]
+    w.step(50)
+    np.testing.assert_array_equal(w.boundary_positions[paddle], here)
+    assert not w.boundary_velocities[paddle].any()
+    w.set_boundary_velocity((0.1, 0.0), paddle)  # now it takes a velocity again
+
+
+def test_a_checkpoint_after_a_live_law_resumes_bitwise(tmp_path):
+    w, paddle = _paddle_world()
+    w.step_until(0.1)
+    w.set_boundary_motion(ROTATE, paddle[: len(paddle) // 2])  # half the paddle: mixed runs
+    w.step(100)
+    resumed = sloshy.SphWorld.load(w.save(tmp_path / "ck.npz"))
+    for world in (w, resumed):
+        world.step(100)
+    np.testing.assert_array_equal(resumed.positions, w.positions)
+    np.testing.assert_array_equal(resumed.boundary_positions, w.boundary_positions)
+
+
+@pytest.mark.parametrize(
+    ("motion", "indices", "error", "match"),
+    [
+        ({"sine": {"amplitude": (1, 0), "period": 0}}, None, ValueError, "motion: sine: period"),
+        ({"spin": 1.0}, None, ValueError, "motion"),
+        (SINE, [10_000], ValueError, "indices: 10000 is not a boundary particle"),
+        (SINE, [-1], ValueError, "indices: -1 is negative"),
+        (SINE, [0.5], TypeError, "indices: must be integers"),
+    ],
+)
+def test_a_bad_live_law_is_refused_naming_the_argument(motion, indices, error, match):
+    w, paddle = _paddle_world()
+    w.step(10)
+    before = (w.boundary_positions, w.boundary_motions())
+    with pytest.raises(error, match=match):
+        w.set_boundary_motion(motion, indices)
+    np.testing.assert_array_equal(w.boundary_positions, before[0])
+    assert w.boundary_motions()["motions"] == before[1]["motions"]

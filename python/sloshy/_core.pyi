@@ -136,6 +136,9 @@ class SphWorld:
     def set_boundary_velocity(
         self, velocity: npt.ArrayLike, indices: npt.ArrayLike | None = None
     ) -> None: ...
+    def set_boundary_motion(
+        self, motion: dict[str, Any] | None, indices: npt.ArrayLike | None = None
+    ) -> None: ...
     def sample(
         self,
         points: npt.ArrayLike,

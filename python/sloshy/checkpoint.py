@@ -127,7 +127,9 @@ def _add_boundary(world: SphWorld, s: dict[str, Any]) -> None:
     law = np.asarray(s.get(_MOTION_LAW, np.full(len(x), -1)), dtype=np.int64)
     motions = s.get(_MOTIONS, [])
     anchors = s.get(_MOTION_ANCHORS)
-    cuts = [0, *(np.flatnonzero(np.diff(law)) + 1).tolist(), len(x)]
+    # runs of one law and one moving flag (a law set on a live world may span both)
+    step = (np.diff(law) != 0) | (np.diff(np.asarray(moving, dtype=np.int8)) != 0)
+    cuts = [0, *(np.flatnonzero(step) + 1).tolist(), len(x)]
     for a, b in zip(cuts[:-1], cuts[1:], strict=True):
         if law[a] < 0:
             world.add_boundary(x[a:b], velocity=v[a:b], moving=moving[a:b])

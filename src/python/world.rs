@@ -294,6 +294,30 @@ impl SphWorld {
     }
 }
 
+/// Boundary indices from an array-like (None: all), named `indices` in errors.
+fn indices_arg(py: Python<'_>, indices: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Vec<usize>>> {
+    let Some(obj) = indices else {
+        return Ok(None);
+    };
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj,))
+        .map_err(|e| PyValueError::new_err(format!("indices: cannot be read as an array: {e}")))?;
+    let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !matches!(kind.as_str(), "i" | "u") && arr.getattr("size")?.extract::<usize>()? > 0 {
+        return Err(PyTypeError::new_err("indices: must be integers"));
+    }
+    let flat: Vec<i64> = arr
+        .call_method1("astype", ("int64",))?
+        .call_method0("ravel")?
+        .call_method0("tolist")?
+        .extract()?;
+    if let Some(bad) = flat.iter().find(|&&i| i < 0) {
+        return Err(PyValueError::new_err(format!("indices: {bad} is negative")));
+    }
+    Ok(Some(flat.into_iter().map(|i| i as usize).collect()))
+}
+
 #[pymethods]
 impl SphWorld {
     #[new]
@@ -972,33 +996,34 @@ impl SphWorld {
         indices: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let v = numbers_arg(py, "velocity", velocity, 2)?;
-        let ids: Option<Vec<usize>> = match indices {
-            None => None,
-            Some(obj) => {
-                let np = py.import("numpy")?;
-                let arr = np.call_method1("asarray", (obj,)).map_err(|e| {
-                    PyValueError::new_err(format!("indices: cannot be read as an array: {e}"))
-                })?;
-                let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
-                if !matches!(kind.as_str(), "i" | "u")
-                    && arr.getattr("size")?.extract::<usize>()? > 0
-                {
-                    return Err(PyTypeError::new_err("indices: must be integers"));
-                }
-                let flat: Vec<i64> = arr
-                    .call_method1("astype", ("int64",))?
-                    .call_method0("ravel")?
-                    .call_method0("tolist")?
-                    .extract()?;
-                if let Some(bad) = flat.iter().find(|&&i| i < 0) {
-                    return Err(PyValueError::new_err(format!("indices: {bad} is negative")));
-                }
-                Some(flat.into_iter().map(|i| i as usize).collect())
-            }
-        };
+        let ids = indices_arg(py, indices)?;
         self.run(
             py,
             |world| with!(world, w => w.set_wall_velocity(ids.as_deref(), [v[0], v[1]])),
+        )?
+        .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Makes wall particles follow a motion law from now on: indices (array-like of boundary
+    /// indices, None: all) follow `motion` (a dict, as add_boundary takes it) from where they
+    /// are, or with None no law (they stand still where they are). A wave maker that starts
+    /// or changes its stroke, a stirrer that changes speed. Rejected input raises and changes
+    /// nothing.
+    #[pyo3(signature = (motion, indices=None))]
+    fn set_boundary_motion(
+        &self,
+        py: Python<'_>,
+        motion: Option<&Bound<'_, PyAny>>,
+        indices: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let law = match motion {
+            Some(m) if !m.is_none() => Some(super::motion::motion_arg(py, m)?),
+            _ => None,
+        };
+        let ids = indices_arg(py, indices)?;
+        self.run(
+            py,
+            |world| with!(world, w => w.set_wall_motion(ids.as_deref(), law.clone())),
         )?
         .map_err(|e| to_py_err(py, e))
     }
