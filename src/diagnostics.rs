@@ -125,7 +125,8 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
     let g = p.body_acceleration(f64::INFINITY);
     line(format!(
         "phases: neighbours (cell grid{}), density ({}), {}, body force g = ({}, {}){}, \
-         viscosity {}, particle shifting {}, integration (symplectic Euler)",
+         viscosity {}, particle shifting {}, surface tension {}, integration (symplectic \
+         Euler)",
         if p.neighbor_lists {
             format!(
                 ", Verlet neighbour lists with a skin of {} h",
@@ -157,6 +158,14 @@ pub fn describe<T: Real, K: Kernel>(r: &Report<'_, T, K>) -> String {
         },
         if p.particle_shifting > 0.0 {
             format!("A = {}", num(p.particle_shifting))
+        } else {
+            "off".to_string()
+        },
+        if p.surface_tension > 0.0 {
+            format!(
+                "gamma = {} (Akinci et al. 2013, fluid pairs)",
+                num(p.surface_tension)
+            )
         } else {
             "off".to_string()
         },

@@ -398,6 +398,9 @@ pub struct Params {
     /// -A h |v| dt grad C, which keeps their distribution even in strained flows (vortices,
     /// stagnation points). 0: off (the seed). For flows without a free surface.
     pub particle_shifting: f64,
+    /// Surface tension coefficient gamma of Akinci et al. (2013): cohesion and curvature
+    /// minimisation between fluid particles ([`crate::sph::surface_tension`]). 0: off.
+    pub surface_tension: f64,
     /// The smoothing kernel; must match the world's kernel type `K`.
     pub kernel: KernelKind,
     /// The pressure solver.
@@ -456,6 +459,7 @@ impl Default for Params {
             wall_slip: WallSlip::NoSlip,
             background_pressure: 0.0,
             particle_shifting: 0.0,
+            surface_tension: 0.0,
             kernel: KernelKind::CubicSpline,
             solver: Solver::Wcsph,
             time_step: TimeStep::Fixed,
@@ -620,6 +624,15 @@ impl Params {
                 format!(
                     "must be non-negative and finite, got {}",
                     self.particle_shifting
+                ),
+            ));
+        }
+        if !(self.surface_tension.is_finite() && self.surface_tension >= 0.0) {
+            return Err(SphError::invalid(
+                "surface_tension",
+                format!(
+                    "must be non-negative and finite, got {}",
+                    self.surface_tension
                 ),
             ));
         }

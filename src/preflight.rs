@@ -80,6 +80,19 @@ pub fn check<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Vec<Finding> {
                 .to_string(),
         });
     }
+    if c.params.surface_tension > 0.0 && !c.walls.is_empty() {
+        out.push(Finding {
+            code: "surface_tension_walls",
+            message: "surface_tension (Akinci et al. 2013) is checked for free drops only (a \
+                      square drop relaxes to a circle, momentum to round-off): it has no \
+                      adhesion to walls, and its cohesion gives the fluid an internal pressure \
+                      of its own, not Laplace's sigma / R (measured in free drops at gamma = 1, \
+                      dx = 0.01: 1,075 +- 17 and 1,016 +- 289 Pa for radii 0.11 and 0.23), \
+                      which nothing has checked against a tank's hydrostatic pressure; use it \
+                      without walls, or surface_tension=0"
+                .to_string(),
+        });
+    }
     out.extend(check_dt(c));
     out
 }

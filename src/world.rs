@@ -77,6 +77,8 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     next_v: Vec<T::V>,
     /// Concentration gradients for particle shifting (empty when off).
     shift: Vec<T::V>,
+    /// Surface normals for the surface tension (empty when off).
+    normals: Vec<T::V>,
     grid: CellGrid<T>,
     /// The fluid's Verlet neighbour lists (with `params.neighbor_lists`; see [`Verlet`]).
     verlet: Verlet<T>,
@@ -262,6 +264,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             next_x: Vec::new(),
             next_v: Vec::new(),
             shift: Vec::new(),
+            normals: Vec::new(),
             verlet: Verlet {
                 reach,
                 half_skin,
@@ -1137,6 +1140,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             walls: &mut self.walls,
             lists: (self.params.neighbor_lists && self.verlet.built).then_some(&self.verlet.lists),
             acc: &mut self.acc,
+            normals: &mut self.normals,
             threads: &self.force_threads.0,
         };
         f(self.method.get::<K>(), &mut ph)

@@ -172,6 +172,8 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     particles ordered in flows with low pressure (the Taylor-Green vortex). Default 0.
 ///   particle_shifting: coefficient A of particle shifting (Lind et al. 2012), which keeps the
 ///     particle distribution even in strained flows without a free surface. Default 0 (off).
+///   surface_tension: coefficient gamma of Akinci et al.'s (2013) surface tension (cohesion
+///     and curvature minimisation between fluid particles). Default 0 (off).
 ///   kernel: "cubic_spline" (the seed's, support 2h), "wendland_c2" (support 2h; Wendland 1995,
 ///     Dehnen & Aly 2012) or "quintic_spline" (support 3h; Morris et al. 1997). Default
 ///     "cubic_spline".
@@ -329,7 +331,8 @@ impl SphWorld {
                         particle_shifting=None, kernel=None, solver=None, time_step=None,
                         dt_safety=None, density_diffusion=None, density_tolerance=None,
                         max_iterations=None, preflight=None, particle_mass=None,
-                        viscosity_model=None, artificial_viscosity=None, outside=None),
+                        viscosity_model=None, artificial_viscosity=None, outside=None,
+                        surface_tension=None),
            text_signature = "(*, h=0.5, spacing=None, rest_density=1000.0, gravity=(0.0, -9.8), \
                              viscosity=0.08, gamma=7.0, sound_speed=None, dt=None, precision='f64', \
                              domain=None, eta=0.01, clamp_pressure=True, viscosity_form='symmetric', \
@@ -340,7 +343,8 @@ impl SphWorld {
                              kernel='cubic_spline', solver='wcsph', time_step='fixed', \
                              dt_safety=1.0, density_diffusion=0.1, density_tolerance=0.001, \
                              max_iterations=100, preflight='warn', particle_mass='lattice', \
-                             viscosity_model='laminar', artificial_viscosity=0.01, outside='error')")]
+                             viscosity_model='laminar', artificial_viscosity=0.01, outside='error', \
+                             surface_tension=0.0)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -379,6 +383,7 @@ impl SphWorld {
         viscosity_model: Option<&Bound<'_, PyAny>>,
         artificial_viscosity: Option<&Bound<'_, PyAny>>,
         outside: Option<&Bound<'_, PyAny>>,
+        surface_tension: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         // None means the default everywhere; the defaults are Params::default() (the seed's).
         let d = Params::default();
@@ -453,6 +458,7 @@ impl SphWorld {
                 particle_shifting,
                 d.particle_shifting,
             )?,
+            surface_tension: float_arg("surface_tension", surface_tension, d.surface_tension)?,
             kernel: kernel_kind,
             solver: choice_arg(solver)?,
             time_step: choice_arg(time_step)?,
@@ -766,6 +772,7 @@ impl SphWorld {
         d.set_item("wall_slip", self.wall_slip()?)?;
         d.set_item("background_pressure", p.background_pressure)?;
         d.set_item("particle_shifting", p.particle_shifting)?;
+        d.set_item("surface_tension", p.surface_tension)?;
         d.set_item("kernel", p.kernel.name())?;
         d.set_item("solver", p.solver.name())?;
         d.set_item("time_step", p.time_step.name())?;
@@ -1481,6 +1488,12 @@ impl SphWorld {
     #[getter]
     fn particle_shifting(&self) -> PyResult<f64> {
         self.with_world(|world| with!(world, w => w.params().particle_shifting))
+    }
+
+    /// Surface tension coefficient gamma (Akinci et al. 2013; 0: off).
+    #[getter]
+    fn surface_tension(&self) -> PyResult<f64> {
+        self.with_world(|world| with!(world, w => w.params().surface_tension))
     }
 
     /// "summation" or "adami".

@@ -10,7 +10,7 @@ use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::params::{Params, ViscosityModel, WallModel};
 use crate::particles::{Fluid, WallImpedance, WallView, Walls};
-use crate::real::Real;
+use crate::real::{Real, Vector};
 use crate::sph::{self, ForceMode, Shifting, Viscosity};
 use std::sync::atomic::AtomicU64;
 
@@ -78,6 +78,8 @@ pub struct Phase<'a, T: Real, K: Kernel> {
     pub lists: Option<&'a NeighborLists>,
     /// Fluid accelerations of the step in progress.
     pub acc: &'a mut Vec<T::V>,
+    /// Surface normals (scratch of the surface tension, when on).
+    pub normals: &'a mut Vec<T::V>,
     /// Bit t set for each rayon worker t that took part in the last force pass.
     pub threads: &'a AtomicU64,
 }
@@ -171,6 +173,35 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
             self.acc,
             rate,
             Some(self.threads),
+        );
+        if p.surface_tension > 0.0 {
+            self.surface_tension();
+        }
+    }
+
+    /// Adds the surface tension (Akinci et al. 2013) to `acc`: the normals pass, then the
+    /// cohesion and curvature pass ([`sph::surface_tension`]).
+    fn surface_tension(&mut self) {
+        let n = self.fluid.x.len();
+        self.normals.resize(n, T::V::ZERO);
+        sph::surface_tension::normals(
+            self.kernel,
+            self.mass,
+            &self.fluid.x,
+            &self.fluid.rho,
+            self.grid,
+            self.normals,
+        );
+        sph::surface_tension::add_surface_tension(
+            self.kernel,
+            self.mass,
+            T::from_f64(self.params.rest_density),
+            T::from_f64(self.params.surface_tension),
+            &self.fluid.x,
+            &self.fluid.rho,
+            self.normals,
+            self.grid,
+            self.acc,
         );
     }
 }

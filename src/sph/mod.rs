@@ -12,6 +12,7 @@ pub mod density;
 pub mod forces;
 pub mod integrate;
 pub mod shifting;
+pub mod surface_tension;
 
 #[cfg(test)]
 mod halfshell_tests;
