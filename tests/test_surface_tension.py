@@ -17,9 +17,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import sloshy
-from conftest import steps_until_split
+from conftest import examples, jittered_block, steps_until_split
 from sloshy import scenes
 
 DX = 0.01
@@ -145,3 +147,45 @@ def test_its_inner_pressure_is_not_laplaces():
     small, large = _inner_pressure(0.2), _inner_pressure(0.4)
     assert small > 0 and large > 0
     assert small / large < 1.5, (small, large)
+
+
+@settings(max_examples=examples(15), deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    nx=st.integers(3, 30),
+    ny=st.integers(3, 30),
+    jitter=st.floats(0.0, 0.3),
+    gamma=st.floats(0.01, 5.0),
+    precision=st.sampled_from(["f64", "f32"]),
+    solver=st.sampled_from(["wcsph", "delta_sph", "dfsph"]),
+)
+def test_property_momentum_is_conserved(seed, nx, ny, jitter, gamma, precision, solver):
+    """Any jittered block with random velocities, any coefficient, precision and solver: the
+    surface tension adds no net force, so the momentum stays where it started to the
+    precision's round-off, relative to the momentum scale n m0 |v| of the start (f32: 1e-5,
+    about 100 of its epsilons, for the sums of a few hundred pair terms of either sign)."""
+    rng = np.random.default_rng(seed)
+    pts = jittered_block(rng, nx, ny, DX, jitter)
+    v = rng.normal(0.0, 0.02, size=pts.shape)
+    w = sloshy.SphWorld(spacing=DX, gravity=(0.0, 0.0), surface_tension=gamma, sound_speed=10.0,
+                        dt=1e-4, viscosity=0.0, precision=precision, solver=solver,
+                        preflight="off")  # fmt: skip
+    w.add_fluid(pts, v)
+    p0 = w.linear_momentum()
+    w.step(10)
+    eps = 1e-12 if precision == "f64" else 1e-5
+    np.testing.assert_allclose(w.linear_momentum(), p0, atol=eps * w.mass * w.n_fluid * 0.02)
+
+
+def test_a_scene_file_takes_it(tmp_path):
+    """From a scene file: a free drop (no walls) with surface_tension in [world]."""
+    path = tmp_path / "drop.toml"
+    path.write_text(
+        "[world]\nspacing = 0.01\ngravity = [0, 0]\nsound_speed = 10.0\n"
+        'time_step = "adaptive"\ndt = 1e-3\nviscosity = 5e-3\nsurface_tension = 1.0\n'
+        'preflight = "error"\n\n[[fluid]]\nlower = [-0.1, -0.1]\nsize = [0.2, 0.2]\n'
+    )
+    w, _ = scenes.load(path)
+    assert w.surface_tension == 1.0
+    w.step_until(0.8)
+    assert spread(w) < 0.05
