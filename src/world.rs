@@ -466,28 +466,14 @@ impl<T: Real, K: Kernel> World<T, K> {
         motion: Motion,
         moving: bool,
     ) -> Result<Range<usize>, SphError> {
-        motion.validate()?;
-        if matches!(motion, Motion::Rotate { .. }) && self.periods.iter().any(Option::is_some) {
-            return Err(SphError::invalid(
-                "motion",
-                "a rotation is not supported in a periodic world (a body across the seam has \
-                 no one centre to turn about); translations are",
-            ));
-        }
+        self.check_law(&motion)?;
         self.check_new_walls(positions)?;
         let n0 = self.n_boundary();
         if positions.is_empty() {
             return Ok(n0..n0);
         }
         let (periods, origin) = (self.periods, self.origin);
-        // the law in the walls' local coordinates (f32 positions are relative to `origin`)
-        let local_law = match &motion {
-            Motion::Rotate { centre, turn } => Motion::Rotate {
-                centre: [centre[0] - origin[0], centre[1] - origin[1]],
-                turn: turn.clone(),
-            },
-            m => m.clone(),
-        };
+        let local_law = self.local_law(&motion);
         let pts: Vec<T::V> = positions
             .iter()
             .map(|&p| wrap::<T>(local::<T>(p, origin), &periods))
@@ -513,6 +499,45 @@ impl<T: Real, K: Kernel> World<T, K> {
         self.changed();
         self.derive_from_scene();
         Ok(n0..self.n_boundary())
+    }
+
+    /// Checks a motion law: its numbers, and no rotation in a periodic world.
+    fn check_law(&self, motion: &Motion) -> Result<(), SphError> {
+        motion.validate()?;
+        if matches!(motion, Motion::Rotate { .. }) && self.periods.iter().any(Option::is_some) {
+            return Err(SphError::invalid(
+                "motion",
+                "a rotation is not supported in a periodic world (a body across the seam has \
+                 no one centre to turn about); translations are",
+            ));
+        }
+        Ok(())
+    }
+
+    /// A law in the walls' local coordinates (f32 positions are relative to `origin`).
+    fn local_law(&self, motion: &Motion) -> Motion {
+        let origin = self.origin;
+        match motion {
+            Motion::Rotate { centre, turn } => Motion::Rotate {
+                centre: [centre[0] - origin[0], centre[1] - origin[1]],
+                turn: turn.clone(),
+            },
+            m => m.clone(),
+        }
+    }
+
+    /// Checks boundary insertion indices (None: all).
+    fn check_wall_ids(&self, ids: Option<&[usize]>) -> Result<(), SphError> {
+        match ids.and_then(|ids| ids.iter().find(|&&i| i >= self.n_boundary())) {
+            Some(bad) => Err(SphError::invalid(
+                "indices",
+                format!(
+                    "{bad} is not a boundary particle (there are {})",
+                    self.n_boundary()
+                ),
+            )),
+            None => Ok(()),
+        }
     }
 
     /// Checks the positions of new wall particles: within the particle limit and valid
@@ -583,15 +608,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         velocity: [f64; 2],
     ) -> Result<(), SphError> {
         self.check_points("velocity", &[velocity], false, false)?;
-        if let Some(bad) = ids.and_then(|ids| ids.iter().find(|&&i| i >= self.n_boundary())) {
-            return Err(SphError::invalid(
-                "indices",
-                format!(
-                    "{bad} is not a boundary particle (there are {})",
-                    self.n_boundary()
-                ),
-            ));
-        }
+        self.check_wall_ids(ids)?;
         let all: Vec<usize>;
         let chosen = match ids {
             Some(ids) => ids,
@@ -627,32 +644,10 @@ impl<T: Real, K: Kernel> World<T, K> {
         motion: Option<Motion>,
     ) -> Result<(), SphError> {
         if let Some(m) = &motion {
-            m.validate()?;
-            if matches!(m, Motion::Rotate { .. }) && self.periods.iter().any(Option::is_some) {
-                return Err(SphError::invalid(
-                    "motion",
-                    "a rotation is not supported in a periodic world (a body across the seam \
-                     has no one centre to turn about); translations are",
-                ));
-            }
+            self.check_law(m)?;
         }
-        if let Some(bad) = ids.and_then(|ids| ids.iter().find(|&&i| i >= self.n_boundary())) {
-            return Err(SphError::invalid(
-                "indices",
-                format!(
-                    "{bad} is not a boundary particle (there are {})",
-                    self.n_boundary()
-                ),
-            ));
-        }
-        let origin = self.origin;
-        let local_law = motion.as_ref().map(|m| match m {
-            Motion::Rotate { centre, turn } => Motion::Rotate {
-                centre: [centre[0] - origin[0], centre[1] - origin[1]],
-                turn: turn.clone(),
-            },
-            m => m.clone(),
-        });
+        self.check_wall_ids(ids)?;
+        let local_law = motion.as_ref().map(|m| self.local_law(m));
         self.walls.set_law(ids, local_law, self.time);
         if let Some(m) = motion {
             self.motions.push(m);

@@ -262,19 +262,28 @@ def test_the_channel_scene_refuses_dfsph_naming_the_reason():
 @pytest.mark.parametrize("solver", ["wcsph", "delta_sph"])
 @pytest.mark.parametrize("wall_model", ["summation", "adami"])
 @pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2", "quintic_spline"])
-def test_the_channel_scene_is_steady_with_every_option(solver, wall_model, kernel):
+@pytest.mark.parametrize("viscosity_model", ["laminar", "artificial"])
+def test_the_channel_scene_is_steady_with_every_option(solver, wall_model, kernel, viscosity_model):
     """The built-in channel at each option (dfsph is refused above). The front reaches the
-    outlet 4.5 m downstream after about 4.5 s; the depth along the channel then settles
-    (measured: the outflow over each 2 s is within 2 % of the inflow from t = 12 on, with
-    WCSPH from t = 10, with delta-SPH from t = 12). From then on the outlet and the open
-    domain remove what the emitter feeds in, within 2 % over 6 s, and the count holds within
-    5 %."""
-    w = _channel_scene(solver=solver, wall_model=wall_model, kernel=kernel)
-    w.step_until(12.0)
-    n12, r12, t12 = w.n_fluid, w.removed, w.time
-    w.step_until(18.0)
-    assert (w.removed - r12) / (w.time - t12) == pytest.approx(200.0, rel=0.02)
-    assert abs(w.n_fluid - n12) <= 0.05 * n12
+    outlet 4.5 m downstream after about 4.5 s; the depth along the channel then settles, in
+    a time that depends on the friction (measured: the outflow of each 2 s is within 2 % of
+    the inflow from t = 10 with WCSPH, from t = 12 with delta-SPH, and from t = 22 with the
+    artificial viscosity, whose effective viscosity is far below the laminar 0.08). Once two
+    2 s windows in a row are within 2 % (by t = 40), the outlet and the open domain remove
+    what the emitter feeds in, within 2 % over the next 6 s, and the count holds within 5 %."""
+    w = _channel_scene(solver=solver, wall_model=wall_model, kernel=kernel,
+                       viscosity_model=viscosity_model)  # fmt: skip
+    w.step_until(6.0)
+    steady, last = 0, w.removed
+    while steady < 2 and w.time < 40.0:
+        w.step_until(w.time + 2.0)
+        rate, last = (w.removed - last) / 2.0, w.removed
+        steady = steady + 1 if abs(rate / 200.0 - 1.0) < 0.02 else 0
+    assert steady == 2, f"not steady by t = {w.time}"
+    n0, r0, t0 = w.n_fluid, w.removed, w.time
+    w.step_until(t0 + 6.0)
+    assert (w.removed - r0) / (w.time - t0) == pytest.approx(200.0, rel=0.02)
+    assert abs(w.n_fluid - n0) <= 0.05 * n0
     assert w.n_fluid == w.emitted - w.removed
 
 

@@ -263,3 +263,13 @@ def test_sloshy_runs_the_wave_scenes(tmp_path, capsys):
         assert main(["scenes", name]) == 0
         assert f"help(sloshy.scenes.{func})" in capsys.readouterr().out
         assert callable(getattr(scenes, func))
+
+
+@pytest.mark.slow
+def test_the_artificial_viscosity_holds_in_the_wave_scenes():
+    """viscosity_model="artificial" (alpha 0.01) at the scenes' other defaults: the sloshing
+    within 10 % RMS (measured 5.1 %), the waves within 10 % of Biesel's at every gauge
+    (measured -6.9, -3.0, -0.7 %)."""
+    assert sloshing_error(viscosity_model="artificial") < 0.10
+    for height in wave_heights(viscosity_model="artificial"):
+        assert height == pytest.approx(_biesel(), rel=0.10)
