@@ -423,20 +423,27 @@ impl<T: Real> Walls<T> {
 
     /// The largest speed any law gives its particles.
     pub fn peak_law_speed(&self) -> f64 {
-        let mut radius = vec![0.0f64; self.laws.len()];
+        // per law, the largest radius of a particle that follows it (None: no particle does,
+        // as a law replaced or released on a live world)
+        let mut radius: Vec<Option<f64>> = vec![None; self.laws.len()];
         for (&k, a) in self.law.iter().zip(&self.anchor) {
             if k != NO_LAW {
-                if let Motion::Rotate { centre, .. } = self.laws[k as usize] {
-                    let a = crate::real::vec_to::<T>(*a);
-                    let r = (a[0] - centre[0]).hypot(a[1] - centre[1]);
-                    radius[k as usize] = radius[k as usize].max(r);
-                }
+                let r = match self.laws[k as usize] {
+                    Motion::Rotate { centre, .. } => {
+                        let a = crate::real::vec_to::<T>(*a);
+                        (a[0] - centre[0]).hypot(a[1] - centre[1])
+                    }
+                    _ => 0.0,
+                };
+                let slot = &mut radius[k as usize];
+                *slot = Some(slot.unwrap_or(0.0).max(r));
             }
         }
         self.laws
             .iter()
             .zip(radius)
-            .fold(0.0, |m, (law, r)| m.max(law.peak_speed(r)))
+            .filter_map(|(law, r)| r.map(|r| law.peak_speed(r)))
+            .fold(0.0, f64::max)
     }
 
     /// Puts the particles that follow a law at its state at time `t`: their velocity, and

@@ -148,8 +148,9 @@ def test_zero_gravity_once_running_and_the_checks_that_follow():
     assert w.steps == 3
 
 
-# A tilting tank in a scene file: gravity turns by 10 degrees at t = 0.05, the viscosity
-# drops at 0.1 (entries out of time order: they apply in time order).
+# A tilting tank in a scene file: gravity turns by 10 degrees at t = 0.05 and a body force
+# pushes from then (two entries of one time) until 0.0751 (within half a fixed step of
+# 0.075), the viscosity drops at 0.1 (entries out of time order: they apply in time order).
 TILT = """
 [world]
 spacing = 0.1
@@ -172,13 +173,25 @@ viscosity = 0.01
 [[change]]
 time = 0.05
 gravity = [1.7018, -9.6514]
+
+[[change]]
+time = 0.05
+body_force = [0.5, 0.0]
+
+[[change]]
+time = 0.0751
+body_force = [0.0, 0.0]
 """
 
 
 def _by_hand(world, t_end):
-    """The tilting tank's changes applied from Python, one property assignment each."""
+    """The tilting tank's changes applied from Python, one property assignment each (the
+    body force's end at the fixed step nearest 0.0751, 0.075, or at 0.0751 adaptively)."""
     world.step_until(0.05)
     world.gravity = (1.7018, -9.6514)
+    world.body_force = (0.5, 0.0)
+    world.step_until(0.075 if world.time_step == "fixed" else 0.0751)
+    world.body_force = (0.0, 0.0)
     world.step_until(0.1)
     world.viscosity = 0.01
     world.step_until(t_end)
@@ -194,7 +207,7 @@ def test_scene_file_changes_are_the_assignments_at_their_times(tmp_path, time_st
     path = tmp_path / "tilt.toml"
     path.write_text(TILT.format(time_step=time_step))
     world, run = sloshy.scenes.load(path)
-    assert [c["time"] for c in run["changes"]] == [0.05, 0.1]
+    assert [c["time"] for c in run["changes"]] == [0.05, 0.05, 0.0751, 0.1]
     sloshy.scenes.advance(world, run["changes"], until=0.2)
     by_hand = _by_hand(sloshy.scenes.load(path)[0], 0.2)
     assert world.steps == by_hand.steps
@@ -202,7 +215,14 @@ def test_scene_file_changes_are_the_assignments_at_their_times(tmp_path, time_st
     assert tuple(world.gravity) == (1.7018, -9.6514) and world.viscosity == 0.01
     # the fluid has felt the tilt: it drifts along +x
     assert world.linear_momentum()[0] > 0
-    if not time_step:  # a fixed dt: the same by steps
+    if not time_step:
+        # a fixed dt, frame by frame as `sloshy run` goes (0.0751 lies within half a step
+        # after the end of the frame that ends at 0.075), and by steps: the same bits (an
+        # adaptive step would shorten to land on each frame: other steps)
+        framed, run = sloshy.scenes.load(path)
+        for t in np.arange(0.025, 0.2001, 0.025):
+            sloshy.scenes.advance(framed, run["changes"], until=float(t))
+        np.testing.assert_array_equal(framed.positions, by_hand.positions)
         stepped, run = sloshy.scenes.load(path)
         sloshy.scenes.advance(stepped, run["changes"], steps=by_hand.steps)
         np.testing.assert_array_equal(stepped.positions, by_hand.positions)

@@ -84,14 +84,10 @@ def test_the_thread_count_does_not_change_a_bit():
     np.testing.assert_array_equal(a.velocities, b.velocities)
 
 
-def test_off_is_the_world_without_it_bitwise():
-    a = drop(gamma=0.0)
-    b = sloshy.SphWorld(**{k: v for k, v in a.parameters().items() if k != "surface_tension"})
-    b.add_fluid(sloshy.sample_lattice((-0.1, -0.1), (0.2, 0.2), DX))
-    a.step(50)
-    b.step(50)
-    np.testing.assert_array_equal(a.positions, b.positions)
-    assert "surface tension off" in a.describe()
+def test_describe_says_whether_it_is_on():
+    """(Off, the step runs no pass of it: every solver x kernel x wall model's results are
+    the bitwise digests recorded before it existed, tests/digests.rs.)"""
+    assert "surface tension off" in drop(gamma=0.0).describe()
     assert "surface tension gamma = 1 (Akinci et al. 2013" in drop().describe()
 
 
@@ -142,11 +138,11 @@ def _inner_pressure(side: float) -> float:
 def test_its_inner_pressure_is_not_laplaces():
     """What the pre-flight finding says of the model: a drop twice as wide has about the same
     inner pressure (Laplace's sigma / R would halve it). Measured 1,075 and 1,016 Pa; the
-    bound 1.5 is halfway to Laplace's ratio of 2, far outside the larger drop's noise (its
-    mean over 40 samples is known to about 50 Pa)."""
+    bounds 1 / 1.5 and 1.5 on their ratio (the upper halfway to Laplace's 2) lie far outside
+    the larger drop's noise (its mean over 40 samples is known to about 50 Pa)."""
     small, large = _inner_pressure(0.2), _inner_pressure(0.4)
     assert small > 0 and large > 0
-    assert small / large < 1.5, (small, large)
+    assert 1 / 1.5 < small / large < 1.5, (small, large)
 
 
 @settings(max_examples=examples(15), deadline=None)

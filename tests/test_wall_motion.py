@@ -378,7 +378,8 @@ def test_a_law_set_on_a_live_world_moves_the_walls_from_where_they_are():
 def test_a_checkpoint_after_a_live_law_resumes_bitwise(tmp_path):
     w, paddle = _paddle_world()
     w.step_until(0.1)
-    w.set_boundary_motion(ROTATE, paddle[: len(paddle) // 2])  # half the paddle: mixed runs
+    # the fixed box and the moving paddle under one law: a run of one law with both flags
+    w.set_boundary_motion(ROTATE)
     w.step(100)
     resumed = sloshy.SphWorld.load(w.save(tmp_path / "ck.npz"))
     for world in (w, resumed):
@@ -405,3 +406,17 @@ def test_a_bad_live_law_is_refused_naming_the_argument(motion, indices, error, m
         w.set_boundary_motion(motion, indices)
     np.testing.assert_array_equal(w.boundary_positions, before[0])
     assert w.boundary_motions()["motions"] == before[1]["motions"]
+
+
+def test_a_released_law_no_longer_sets_the_derived_sound_speed():
+    """Before the first step the sound speed derived from the scene counts the fastest law:
+    a fast law set on the paddle raises it, and once released (or replaced) it counts no more."""
+    w, paddle = _paddle_world()
+    calm = w.sound_speed
+    fast = {"sine": {"amplitude": (0.5, 0.0), "period": 0.5}}  # 6.3 m/s
+    w.set_boundary_motion(fast, paddle)
+    assert w.sound_speed == pytest.approx(10 * 0.5 * 2 * np.pi / 0.5)
+    w.set_boundary_motion(None, paddle)
+    assert w.sound_speed == calm
+    w.set_boundary_motion(SINE, paddle)
+    assert w.sound_speed == calm  # SINE's peak speed, 0.42 m/s, is below the free fall's

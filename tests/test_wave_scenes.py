@@ -15,12 +15,12 @@ piston wave maker among the built-in scenes, driven by motion laws the core eval
   progressive waves, the first harmonic fitted at the forcing frequency at gauges 1, 2 and 3 m
   from the piston, against Biesel's transfer function (scenes.piston_wave_height; Dean &
   Dalrymple 1991, sec. 6.3), in windows that end before the waves the far wall reflects are
-  back (at about 1.06 m/s, the group velocity). Each gauge may be 10 % off: the piston's near
-  field (evanescent modes, exp(-k_1 x) with k_1 h = 2.65: 0.5 % at 1 m), the third-order terms
-  linear theory leaves out ((k H / 2)^2 = 1.2 %), and what the fit passes of the start's
-  transient (the piston's acceleration jumps at t = 0; its long waves, at sqrt(g h) = 2.2 m/s,
-  are back from the far wall within the windows), which spreads the gauges' heights by +-5 %
-  about their mean with the quintic spline.
+  back (at the group velocity, 1.10 m/s: at 3 m after 8.2 s, at 2 m after 9.1 s). Each gauge
+  may be 10 % off: the piston's near field (evanescent modes, exp(-k_1 x) with k_1 h = 2.65:
+  0.5 % at 1 m), the third-order terms linear theory leaves out ((k H / 2)^2 = 1.2 %), and
+  what the fit passes of the start's transient (the piston's acceleration jumps at t = 0; its
+  long waves, at sqrt(g h) = 2.2 m/s, are back from the far wall within the windows), which
+  spreads the gauges' heights by up to 4 % about their mean with the quintic spline.
 
 The free surface is the top particle of a column (sloshing) or a strip (gauges): it lies half a
 spacing below the surface, an offset that the elevation (the top now minus the top at rest)
@@ -151,7 +151,7 @@ def test_every_sloshing_option_is_right_or_refused(solver, wall, kernel):
         assert sloshing_error(**kw) < 0.10
 
 
-GAUGES = ((1.0, 3.0, 9.0), (2.0, 4.0, 9.0), (3.0, 5.0, 8.4))  # x, and the fit's window (s)
+GAUGES = ((1.0, 3.0, 9.0), (2.0, 4.0, 8.8), (3.0, 5.0, 8.0))  # x, and the fit's window (s)
 
 
 def wave_heights(**kw) -> list[float]:
@@ -159,7 +159,7 @@ def wave_heights(**kw) -> list[float]:
     position): the elevation (the top particle of a strip 4 spacings wide above its top at
     rest) sampled every 0.02 s, fitted with a cos(w t) + b sin(w t) + c over the gauge's
     window; the height is 2 sqrt(a^2 + b^2). The windows start once the wave train has
-    passed the gauge (the front travels at the group velocity, about 1.06 m/s, behind the
+    passed the gauge (the front travels at the group velocity, 1.10 m/s, behind the
     leading long waves) and end before the far wall's reflection is back."""
     w = scenes.wave_maker(**kw)
     dx, period = w.spacing, kw.get("period", 1.2)
@@ -191,10 +191,11 @@ def _biesel(**kw) -> float:
     return scenes.piston_wave_height(kw.get("stroke", 0.05), kw.get("period", 1.2), 0.5, G)
 
 
-def test_a_coarse_wave_maker_makes_biesels_waves():
-    """The wave maker at spacing 0.05 (10 particles per depth, 6 s here): its waves within
-    10 % of Biesel's at each gauge (measured at the scene's 0.02: tests below, slow)."""
-    for height in wave_heights(spacing=0.05):
+def test_a_coarser_wave_maker_makes_biesels_waves():
+    """The wave maker at spacing 0.025 (20 particles per depth; 30 s of wall time, the
+    default 0.02 is a slow test): its waves within 10 % of Biesel's at each gauge (measured
+    -6.8, -1.9, -0.9 %; at 0.05, 10 particles per depth, the far gauge is 9.5 % low)."""
+    for height in wave_heights(spacing=0.025):
         assert height == pytest.approx(_biesel(), rel=0.10)
 
 
@@ -225,8 +226,10 @@ def test_the_cubic_spline_is_refused_in_the_wave_scenes_with_the_reason(build, c
     with pytest.raises(sloshy.PreflightError, match=match) as e:
         build(kernel="cubic_spline", preflight="error")
     assert e.value.findings[0][0] == code and 'kernel="quintic_spline"' in e.value.findings[0][1]
-    with pytest.warns(sloshy.PreflightWarning, match=match):
+    with pytest.warns(sloshy.PreflightWarning, match=match) as caught:
         build(kernel="cubic_spline")
+    # the warning points at the call of the builder (here), however deep the builders go
+    assert {w.filename for w in caught} == {__file__}
 
 
 @pytest.mark.parametrize(
@@ -269,7 +272,7 @@ def test_sloshy_runs_the_wave_scenes(tmp_path, capsys):
 def test_the_artificial_viscosity_holds_in_the_wave_scenes():
     """viscosity_model="artificial" (alpha 0.01) at the scenes' other defaults: the sloshing
     within 10 % RMS (measured 5.1 %), the waves within 10 % of Biesel's at every gauge
-    (measured -6.9, -3.0, -0.7 %)."""
+    (measured -6.9, -3.2, -4.0 %)."""
     assert sloshing_error(viscosity_model="artificial") < 0.10
     for height in wave_heights(viscosity_model="artificial"):
         assert height == pytest.approx(_biesel(), rel=0.10)

@@ -11,6 +11,7 @@ import copy
 import math
 import numbers
 import re
+import sys
 import tomllib
 import warnings
 from pathlib import Path
@@ -325,7 +326,8 @@ def wave_maker(
     """A piston wave maker: a flume `length` long filled `depth` deep, a vertical piston at
     its upstream end (x = 0) moving x(t) = (stroke / 2) (1 - cos(2 pi t / period)) from rest,
     and a vertical wall at its far end, which reflects the waves (they are back at the
-    middle of the default flume after about 9 s). The fluid starts at rest as in
+    middle of the default flume after 8.2 s, at the group velocity of 1.10 m/s). The fluid
+    starts at rest as in
     :func:`hydrostatic_tank` (with its refusals). Unless given: delta-SPH, Adami walls, the
     quintic spline, spacing 0.02, an adaptive time step and water's viscosity, 1e-6 m^2/s.
 
@@ -447,16 +449,16 @@ SLOSHING_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
 #: scene (a 6 m flume 0.5 m deep, dx = 0.02, stroke 5 cm at 1.2 s), beyond TANK_REFUSALS: the
 #: first-harmonic wave height more than 10 % off Biesel's at a gauge 1, 2 or 3 m from the
 #: piston (tests/test_wave_scenes.py). Measured (x = 1, 2, 3 m): delta-SPH with the quintic
-#: spline -5.3, +0.9, +5.0 % (Adami walls) and -7.2, -0.5, +4.4 % (summation walls), with the
-#: Wendland C2 kernel -7.5, -4.4, -3.0 % and -8.0, -3.9, -3.0 %.
+#: spline -5.3, +0.7, +1.3 % (Adami walls) and -7.2, -0.8, +1.2 % (summation walls), with the
+#: Wendland C2 kernel -7.5, -4.5, -5.7 % and -8.0, -4.1, -5.9 %.
 WAVE_REFUSALS: dict[tuple[str, str | None, str | None], str] = {
     ("delta_sph", None, "cubic_spline"): (
         "the cubic spline (h = 1.3 dx) damps the waves as they travel: measured, their height "
-        "11 to 14 % below Biesel's 1 m from the piston, 17 to 21 % at 2 m and 23 to 30 % at "
+        "11 to 14 % below Biesel's 1 m from the piston, 17 to 21 % at 2 m and 24 to 31 % at "
         '3 m; use kernel="quintic_spline" (the scene\'s default) or "wendland_c2"'
     ),
     ("wcsph", "adami", "quintic_spline"): (
-        "wcsph damps the waves more than delta-SPH: measured, their height 10, 12 and 14 % "
+        "wcsph damps the waves more than delta-SPH: measured, their height 10, 12 and 17 % "
         "below Biesel's 1, 2 and 3 m from the piston; use solver=\"delta_sph\" (the scene's "
         "default)"
     ),
@@ -492,7 +494,18 @@ def _refuse(
                 )
                 err.findings = [(code, why)]
                 raise err
-            warnings.warn(PreflightWarning(f"{code}: {why}"), stacklevel=4)
+            warnings.warn(PreflightWarning(f"{code}: {why}"), stacklevel=_caller_level())
+
+
+def _caller_level() -> int:
+    """The stacklevel of a warning issued by this module's caller of `_caller_level` that
+    points at the first frame outside the sloshy package (the user's call of a builder,
+    however deep the builders call one another)."""
+    package = str(Path(__file__).parent)
+    frame, level = sys._getframe(1), 1
+    while frame is not None and frame.f_code.co_filename.startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 def _hydrostatic_compression(
@@ -786,7 +799,8 @@ def build(
     ``[[fluid]] file`` is read relative to `base` (default: the folder of the file `name`,
     if it is one, else the working directory). A scene
     with [[probe]] entries also returns them in the run options, as ``run["probes"]``: a list
-    of {"name", "points" (a list of [x, y]), "fields"} that `sloshy run` samples every frame.
+    of {"name", "points" (a list of [x, y]), "fields"} that `sloshy run` samples every frame;
+    one with [[change]] entries returns them as ``run["changes"]`` (see :func:`advance`).
 
         world, run = sloshy.scenes.build({
             "world": {"h": 0.5, "domain": [0, 0, 20, 12]},
@@ -989,40 +1003,50 @@ def advance(
     steps: int | None = None,
 ) -> None:
     """Steps `world` to time `until` (as ``step_until``) or by `steps` steps (a fixed dt),
-    applying on the way each of `changes` (a scene's ``run["changes"]``) when its time comes:
-    at the step boundary nearest to it with a fixed dt (as ``step_until`` rounds), exactly at
-    it with an adaptive one (whose step shortens to land there). A change the world is past
-    is taken as applied: a run resumed from a checkpoint holds the parameters it set."""
+    applying each of `changes` (a scene's ``run.get("changes", [])``) at its step: with
+    a fixed dt the step boundary nearest its time (halves rounded up, as ``step_until``
+    rounds), with an adaptive one exactly at its time (the step shortens to land there).
+    Changes whose step is where the world starts are applied there (again, if the call before
+    ended on it or a checkpoint was saved there: setting a value in force changes nothing);
+    those before it are taken as applied (a resumed run holds what they set)."""
     if (until is None) == (steps is None):
         raise TypeError("advance: give until or steps")
     fixed = world.time_step == "fixed"
     if steps is not None and not fixed:
         raise TypeError("advance: an adaptive world steps to a time: give until")
-    end_step = world.steps + steps if steps is not None else None
-    for change in changes:
+    ordered = sorted(changes, key=lambda c: c["time"])  # stable: one time's in their order
+    if fixed:
+        dt, first, start = world.dt, world.steps, world.time
+        end = first + (
+            steps if steps is not None else max(0, math.floor((until - start) / dt + 0.5))
+        )
+        for change in ordered:
+            n = math.floor((change["time"] - start) / dt + 0.5)  # steps from the start
+            if n < 0:
+                continue  # before this call's start: applied
+            if first + n > end:
+                break
+            world.step(first + n - world.steps)
+            _apply_change(world, change)
+        world.step(end - world.steps)
+        return
+    eps = 1e-9 * max(1.0, abs(world.time))
+    for change in ordered:
         t = change["time"]
-        if fixed:
-            n = round((t - world.time) / world.dt)  # steps to the nearest boundary
-            if n < 1:
-                continue  # passed
-            if end_step is not None and world.steps + n > end_step:
-                break
-            if until is not None and t > until:
-                break
-            world.step(n)
-        else:
-            if t <= world.time + 1e-9 * max(1.0, abs(t)):
-                continue  # passed
-            if t > until:
-                break
+        if t < world.time - eps:
+            continue  # before this call's start: applied
+        if t > until + eps:
+            break
+        if t > world.time:
             world.step_until(t)
-        for key, value in change.items():
-            if key != "time":
-                setattr(world, key, value)
-    if end_step is not None:
-        world.step(end_step - world.steps)
-    else:
-        world.step_until(until)
+        _apply_change(world, change)
+    world.step_until(until)
+
+
+def _apply_change(world: SphWorld, change: dict[str, Any]) -> None:
+    for key, value in change.items():
+        if key != "time":
+            setattr(world, key, value)
 
 
 def _fluid_form(entry: dict[str, Any]) -> str:

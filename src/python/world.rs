@@ -148,7 +148,11 @@ fn serial_pool() -> Arc<rayon::ThreadPool> {
 ///     the fastest particle's; the U whose 10 x is the derived sound speed), re-derived as
 ///     fluid and walls are added and fixed from the first step (dt_source says which).
 ///   precision: "f64" or "f32", the float type of the whole solver. Default "f64".
-///   domain: (xmin, ymin, xmax, ymax) box the fluid must stay in, or None. Default None.
+///   domain: (xmin, ymin, xmax, ymax) box the fluid must stay in (see outside), or None.
+///     Default None.
+///   outside: what becomes of fluid leaving the domain: "error" (a DivergenceError) or
+///     "remove" (removed at the end of the step, counted in removed: an open domain).
+///     Default "error".
 ///   eta: allowed relative density variation of the seed's sound speed |g| / eta. Default 0.01.
 ///   clamp_pressure: clamp negative pressures to 0. Default True.
 ///   viscosity_form: "symmetric" (rho_ij = (rho_i + rho_j) / 2, conserves momentum) or
@@ -1014,8 +1018,9 @@ impl SphWorld {
     /// Makes wall particles follow a motion law from now on: indices (array-like of boundary
     /// indices, None: all) follow `motion` (a dict, as add_boundary takes it) from where they
     /// are, or with None no law (they stand still where they are). A wave maker that starts
-    /// or changes its stroke, a stirrer that changes speed. Rejected input raises and changes
-    /// nothing.
+    /// or changes its stroke, a stirrer that changes speed. Walls added with moving=False
+    /// stay in place under the law and only show its velocity (as with add_boundary). Rejected
+    /// input raises and changes nothing.
     #[pyo3(signature = (motion, indices=None))]
     fn set_boundary_motion(
         &self,

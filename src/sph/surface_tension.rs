@@ -5,8 +5,8 @@
 //!   a_i = -gamma sum_j K_ij [ m0 C(r_ij) x_ij / r_ij + (n_i - n_j) ],
 //!   K_ij = 2 rho0 / (rho_i + rho_j),   n_i = c sum_j (m0 / rho_j) grad W_ij,
 //!
-//! the first term a cohesion that attracts neighbours beyond c / 2 and repels closer ones
-//! (the spline C, eq. 2 of the paper), the second a force against curvature: n is the
+//! the first term a cohesion that attracts neighbours beyond 0.27 c (where the spline C, eq.
+//! 2 of the paper, changes sign) and repels closer ones, the second a force against curvature: n is the
 //! surface normal scaled by the kernel's deficit (zero inside the fluid), and a particle whose
 //! normal differs from its neighbours' is pulled towards them, which flattens the surface.
 //! K_ij corrects for the particle deficit at the surface. Both terms are pairwise
@@ -112,6 +112,8 @@ mod tests {
         assert!((cohesion(0.5, c, 1.0) - inner).abs() < 1e-15);
         assert!((cohesion(0.5 + 1e-12, c, 1.0) - (0.5f64).powi(6)).abs() < 1e-9);
         assert!(cohesion(0.1, c, 1.0) < 0.0 && cohesion(0.75, c, 1.0) > 0.0);
+        // it changes sign where 2 u^3 (1 - u)^3 = 1 / 64: u (1 - u) = 2^(-7/3), u = 0.2728
+        assert!(cohesion(0.2725, c, 1.0) < 0.0 && cohesion(0.2731, c, 1.0) > 0.0);
         // int_disc C dA = int_ball C_3D dV (midpoint rule)
         let n = 200_000;
         let (mut disc, mut ball) = (0.0, 0.0);
