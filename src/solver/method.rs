@@ -184,14 +184,16 @@ impl<T: Real, K: Kernel> Phase<'_, T, K> {
     fn surface_tension(&mut self) {
         let n = self.fluid.x.len();
         self.normals.resize(n, T::V::ZERO);
-        sph::surface_tension::normals(
+        sph::concentration_gradient(
             self.kernel,
             self.mass,
             &self.fluid.x,
             &self.fluid.rho,
             self.grid,
+            None,
             self.normals,
         );
+        sph::surface_tension::scale_to_normals(self.kernel, self.normals);
         sph::surface_tension::add_surface_tension(
             self.kernel,
             self.mass,

@@ -42,30 +42,17 @@ fn cohesion<T: Real>(r: T, c: T, norm: T) -> T {
 const NORM_2D: f64 = 25280.0 / 627.0 / std::f64::consts::PI;
 
 /// Surface normals n_i = c sum_j (m0 / rho_j) grad W_ij over the fluid neighbours (c the
-/// support radius), into `out` (grid order).
-pub fn normals<T: Real, K: Kernel>(
-    kernel: &SmoothingKernel<T, K>,
-    mass: T,
-    x: &[T::V],
-    rho: &[T],
-    grid: &CellGrid<T>,
-    out: &mut [T::V],
-) {
-    let (r2max, c) = (kernel.support_sq(), kernel.support());
-    out.par_iter_mut()
-        .zip(x.par_iter())
+/// support radius), in place: `n` holds the fluid's concentration gradient
+/// ([`super::concentration_gradient`] without walls), which this scales by c.
+pub fn scale_to_normals<T: Real, K: Kernel>(kernel: &SmoothingKernel<T, K>, n: &mut [T::V]) {
+    let c = kernel.support();
+    n.par_iter_mut()
         .with_min_len(MIN_LEN)
-        .for_each(|(n, &xi)| {
-            let mut sum = T::V::ZERO;
-            for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
-                sum += kernel.grad(xij, r2.sqrt()) * (mass / rho[j]);
-            });
-            *n = sum * c;
-        });
+        .for_each(|v| *v = *v * c);
 }
 
 /// Adds the surface tension acceleration of coefficient `gamma` (module docs) to `acc`, from
-/// the `normals` of [`normals`].
+/// the `normals` of [`scale_to_normals`].
 #[allow(clippy::too_many_arguments)]
 pub fn add_surface_tension<T: Real, K: Kernel>(
     kernel: &SmoothingKernel<T, K>,
