@@ -90,15 +90,7 @@ impl NeighborLists {
     fn build_impl<T: Real, const P: bool>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
         debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
-        self.fill(grid, &|i, cell, f| {
-            grid.for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
-                for (k, &xj) in x[s..e].iter().enumerate() {
-                    if (image - xj).length_squared() < r2 {
-                        f((s + k) as u32);
-                    }
-                }
-            });
-        });
+        self.fill(grid, &UpperRows::<T, P> { grid, x, r2 });
     }
 
     /// Builds, for each point of `grid` (positions `x`, the points it was built from), the
@@ -115,20 +107,20 @@ impl NeighborLists {
     ) {
         debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
-        self.fill(grid, &|i, _, f| {
-            if other.block_has_points(x[i]) {
-                for_each_neighbor_any(other, other_x, x[i], r2, |k, _, _| f(k as u32));
-            }
-        });
+        self.fill(
+            grid,
+            &AcrossRows {
+                x,
+                other,
+                other_x,
+                r2,
+            },
+        );
     }
 
-    /// Counts each point's row (`row(i, cell, emit)` emits its entries), then fills the rows,
-    /// strip by strip of `grid` in parallel.
-    fn fill<T: Real>(
-        &mut self,
-        grid: &CellGrid<T>,
-        row: &(impl Fn(usize, (usize, usize), &mut dyn FnMut(u32)) + Sync),
-    ) {
+    /// Counts each point's row (`row.each(i, cell, emit)` emits its entries), then fills the
+    /// rows, strip by strip of `grid` in parallel.
+    fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row) {
         let n = grid.len();
         self.start.resize(n + 1, 0);
         self.start[0] = 0;
@@ -144,7 +136,7 @@ impl NeighborLists {
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
                         let mut c = 0usize;
-                        row(i, (cx, cy), &mut |_| c += 1);
+                        row.each(i, (cx, cy), |_| c += 1);
                         counts[i - strip.start] = c;
                     }
                 })
@@ -171,7 +163,7 @@ impl NeighborLists {
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
                         let mut k = start[i] - base;
-                        row(i, (cx, cy), &mut |j| {
+                        row.each(i, (cx, cy), |j| {
                             out[k] = j;
                             k += 1;
                         });
@@ -179,6 +171,57 @@ impl NeighborLists {
                 })
             },
         );
+    }
+}
+
+/// The entries of each point's row of [`NeighborLists`], walked twice by its build (count,
+/// then fill): a trait rather than a closure, so that each walk is compiled with its callback
+/// inlined (a `dyn` callback cost an indirect call per listed pair).
+trait Row: Sync {
+    /// Calls `emit(j)` for each entry of point i's row (in cell `cell`), in order.
+    fn each(&self, i: usize, cell: (usize, usize), emit: impl FnMut(u32));
+}
+
+/// A point's upper half shell within the lists' radius (squared: `r2`), coincident points
+/// included.
+struct UpperRows<'a, T: Real, const P: bool> {
+    grid: &'a CellGrid<T>,
+    x: &'a [T::V],
+    r2: T,
+}
+
+impl<T: Real, const P: bool> Row for UpperRows<'_, T, P> {
+    #[inline(always)]
+    fn each(&self, i: usize, cell: (usize, usize), mut emit: impl FnMut(u32)) {
+        let (x, r2) = (self.x, self.r2);
+        self.grid
+            .for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
+                for (k, &xj) in x[s..e].iter().enumerate() {
+                    if (image - xj).length_squared() < r2 {
+                        emit((s + k) as u32);
+                    }
+                }
+            });
+    }
+}
+
+/// A point's neighbours in another set within the lists' radius.
+struct AcrossRows<'a, T: Real> {
+    x: &'a [T::V],
+    other: &'a CellGrid<T>,
+    other_x: &'a [T::V],
+    r2: T,
+}
+
+impl<T: Real> Row for AcrossRows<'_, T> {
+    #[inline(always)]
+    fn each(&self, i: usize, _: (usize, usize), mut emit: impl FnMut(u32)) {
+        let xi = self.x[i];
+        if self.other.block_has_points(xi) {
+            for_each_neighbor_any(self.other, self.other_x, xi, self.r2, |k, _, _| {
+                emit(k as u32)
+            });
+        }
     }
 }
 

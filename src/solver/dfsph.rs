@@ -344,16 +344,24 @@ struct PairList<G> {
     data: Vec<G>,
 }
 
+/// The neighbours of one kind of every particle of a set, walked twice by
+/// [`PairList::build`] (count, then fill): a trait rather than a closure, so that each walk is
+/// compiled with its own callback inlined (a `dyn` callback cost an indirect call per pair).
+trait Neighbours<T: Real>: Sync {
+    /// Calls `f(j, x_ij, r_ij^2)` for each neighbour j of particle i, in a fixed order.
+    fn each(&self, i: usize, f: impl FnMut(usize, T::V, T));
+}
+
 impl<G: Copy + Default + Send + Sync> PairList<G> {
-    /// The lists of `n` particles: `count(i)` neighbours for particle i, counted in one
-    /// parallel pass, then `fill(i, emit)` writes them (emit(j, payload)) in a second into
-    /// the particle's own range (blocks of MIN_LEN particles, each its range of the arrays, so
-    /// the lists do not depend on the thread count).
-    fn build(
+    /// The lists of `n` particles: the neighbours `nb` gives each particle i, counted in one
+    /// parallel pass, then written with their payloads `payload(i, j, x_ij, r_ij^2)` in a
+    /// second into the particle's own range (blocks of MIN_LEN particles, each its range of
+    /// the arrays, so the lists do not depend on the thread count).
+    fn build<T: Real>(
         &mut self,
         n: usize,
-        count: impl Fn(usize) -> usize + Sync,
-        fill: impl Fn(usize, &mut dyn FnMut(u32, G)) + Sync,
+        nb: &impl Neighbours<T>,
+        payload: impl Fn(usize, usize, T::V, T) -> G + Sync,
     ) {
         // counts into start[i + 1], then their prefix sums in place (no per-step buffer)
         self.start.resize(n + 1, 0);
@@ -362,7 +370,11 @@ impl<G: Copy + Default + Send + Sync> PairList<G> {
             .par_iter_mut()
             .enumerate()
             .with_min_len(MIN_LEN)
-            .for_each(|(i, c)| *c = count(i));
+            .for_each(|(i, c)| {
+                let mut k = 0;
+                nb.each(i, |_, _, _| k += 1);
+                *c = k;
+            });
         for i in 1..=n {
             self.start[i] += self.start[i - 1];
         }
@@ -373,9 +385,9 @@ impl<G: Copy + Default + Send + Sync> PairList<G> {
         let fill = |range: Range<usize>, bi: &mut [u32], bg: &mut [G]| {
             let mut k = 0;
             for i in range {
-                fill(i, &mut |j, g| {
-                    bi[k] = j;
-                    bg[k] = g;
+                nb.each(i, |j, xij, r2| {
+                    bi[k] = j as u32;
+                    bg[k] = payload(i, j, xij, r2);
                     k += 1;
                 });
             }
@@ -440,6 +452,91 @@ struct Pairs<T: Real> {
     inv_sum: Vec<T>,
 }
 
+/// Each fluid particle's upper half shell, r > 0: from the Verlet lists (the grid may be older
+/// than the positions), else from the cells.
+struct Upper<'a, T: Real> {
+    x: &'a [T::V],
+    grid: &'a CellGrid<T>,
+    lists: Option<&'a NeighborLists>,
+    r2max: T,
+}
+
+impl<T: Real> Neighbours<T> for Upper<'_, T> {
+    #[inline(always)]
+    fn each(&self, i: usize, mut f: impl FnMut(usize, T::V, T)) {
+        let (x, grid, r2max) = (self.x, self.grid, self.r2max);
+        // one closure per walk: a closure shared by several call sites is not inlined
+        macro_rules! hit {
+            () => {
+                |j, xij, r2: T| {
+                    if r2 > T::ZERO {
+                        f(j, xij, r2)
+                    }
+                }
+            };
+        }
+        match self.lists {
+            Some(l) if grid.is_periodic() => {
+                l.for_each_within::<T, true>(i, x[i], x, grid, r2max, hit!())
+            }
+            Some(l) => l.for_each_within::<T, false>(i, x[i], x, grid, r2max, hit!()),
+            None => for_each_upper_neighbor(grid, x, i, r2max, hit!()),
+        }
+    }
+}
+
+/// Each wall particle's fluid sources, r > 0 (wall particle `s0 + w`, in reach of the fluid).
+struct Sources<'a, T: Real> {
+    x: &'a [T::V],
+    grid: &'a CellGrid<T>,
+    walls: &'a [T::V],
+    s0: usize,
+    reach: Option<Aabb<T>>,
+    r2max: T,
+}
+
+impl<T: Real> Neighbours<T> for Sources<'_, T> {
+    #[inline(always)]
+    fn each(&self, w: usize, mut f: impl FnMut(usize, T::V, T)) {
+        let xb = self.walls[self.s0 + w];
+        if self.reach.is_some_and(|r| r.contains(xb)) {
+            for_each_neighbor_any(self.grid, self.x, xb, self.r2max, |j, xbj, r2| {
+                if r2 > T::ZERO {
+                    f(j, xbj, r2)
+                }
+            });
+        }
+    }
+}
+
+/// Each fluid particle's wall neighbours, r > 0 (from its wall list when there is one).
+struct FluidWalls<'a, T: Real> {
+    x: &'a [T::V],
+    walls: WallView<'a, T>,
+    r2max: T,
+}
+
+impl<T: Real> Neighbours<T> for FluidWalls<'_, T> {
+    #[inline(always)]
+    fn each(&self, i: usize, mut f: impl FnMut(usize, T::V, T)) {
+        macro_rules! hit {
+            () => {
+                |k, xik, r2: T| {
+                    if r2 > T::ZERO {
+                        f(k, xik, r2)
+                    }
+                }
+            };
+        }
+        let (walls, xi, r2max) = (&self.walls, self.x[i], self.r2max);
+        if walls.grid.is_periodic() {
+            walls.for_each_neighbor_of::<true>(i, xi, r2max, hit!())
+        } else {
+            walls.for_each_neighbor_of::<false>(i, xi, r2max, hit!())
+        }
+    }
+}
+
 impl<T: Real> Pairs<T> {
     #[allow(clippy::too_many_arguments)]
     fn build<K: Kernel>(
@@ -455,29 +552,14 @@ impl<T: Real> Pairs<T> {
     ) {
         let x = &fluid.x[..];
         let r2max = kernel.support_sq();
-        // each particle's upper half shell, r > 0: from the Verlet lists (the grid may be
-        // older than the positions), else from the cells
-        let upper = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| match lists {
-            Some(l) => l.for_each_within::<T, true>(i, x[i], x, grid, r2max, |j, xij, r2| {
-                if r2 > T::ZERO {
-                    f(j, xij, r2)
-                }
-            }),
-            None => for_each_upper_neighbor(grid, x, i, r2max, f),
+        let upper = Upper {
+            x,
+            grid,
+            lists,
+            r2max,
         };
-        self.fluid.build(
-            x.len(),
-            |i| {
-                let mut c = 0;
-                upper(i, &mut |_, _, _| c += 1);
-                c
-            },
-            |i, emit| {
-                upper(i, &mut |j, xij, r2| {
-                    emit(j as u32, kernel.grad(xij, r2.sqrt()))
-                })
-            },
-        );
+        self.fluid
+            .build(x.len(), &upper, |_, _, xij, r2| kernel.grad(xij, r2.sqrt()));
         let Some(b) = boundary else {
             self.walls.empty(x.len());
             self.span = 0..0;
@@ -487,17 +569,13 @@ impl<T: Real> Pairs<T> {
         };
         // a fluid particle's wall neighbours lie in its reach, so in these rows
         self.span = fluid_reach.map_or(0..0, |r| b.grid.rows_span(r.lo, r.hi));
-        let s0 = self.span.start;
-        // each wall particle's fluid sources, r > 0 (wall particle s0 + w, in reach of the fluid)
-        let sources = |w: usize, f: &mut dyn FnMut(usize, T::V, T)| {
-            let xb = b.x[s0 + w];
-            if fluid_reach.is_some_and(|r| r.contains(xb)) {
-                for_each_neighbor_any(grid, x, xb, r2max, |j, xbj, r2| {
-                    if r2 > T::ZERO {
-                        f(j, xbj, r2)
-                    }
-                });
-            }
+        let sources = Sources {
+            x,
+            grid,
+            walls: b.x,
+            s0: self.span.start,
+            reach: fluid_reach,
+            r2max,
         };
         let nb = self.span.len();
         self.inv_sum.resize(nb, T::ZERO);
@@ -511,7 +589,7 @@ impl<T: Real> Pairs<T> {
             .with_min_len(MIN_LEN)
             .for_each(|(w, (inv, off))| {
                 let (mut sw, mut sr) = (T::ZERO, T::V::ZERO);
-                sources(w, &mut |j, xbj, r2| {
+                sources.each(w, |j, xbj, r2| {
                     let wt = kernel.w(r2.sqrt());
                     sw += wt;
                     sr += xbj * (rho[j] * wt);
@@ -520,52 +598,16 @@ impl<T: Real> Pairs<T> {
                 *off = (gravity.dot(sr) * *inv * inv_rho0_sq).max(T::ZERO);
             });
         let inv_sum = &self.inv_sum[..];
-        self.sources.build(
-            nb,
-            |w| {
-                let mut c = 0;
-                sources(w, &mut |_, _, _| c += 1);
-                c
-            },
-            |w, emit| {
-                sources(w, &mut |j, _, r2| {
-                    emit(j as u32, kernel.w(r2.sqrt()) * inv_sum[w])
-                })
-            },
-        );
+        self.sources
+            .build(nb, &sources, |w, _, _, r2| kernel.w(r2.sqrt()) * inv_sum[w]);
         // each fluid particle's wall neighbours, r > 0 (from its wall list when there is one)
-        let periodic = b.grid.is_periodic();
-        let walls = |i: usize, f: &mut dyn FnMut(usize, T::V, T)| {
-            let mut hit = |k: usize, xik: T::V, r2: T| {
-                if r2 > T::ZERO {
-                    f(k, xik, r2)
-                }
-            };
-            if periodic {
-                b.for_each_neighbor_of::<true>(i, x[i], r2max, &mut hit)
-            } else {
-                b.for_each_neighbor_of::<false>(i, x[i], r2max, &mut hit)
-            }
-        };
-        self.walls.build(
-            x.len(),
-            |i| {
-                let mut c = 0;
-                walls(i, &mut |_, _, _| c += 1);
-                c
-            },
-            |i, emit| {
-                walls(i, &mut |k, xik, r2| {
-                    let r = r2.sqrt();
-                    emit(
-                        k as u32,
-                        (kernel.grad(xik, r), kernel.w(r) * inv_sum[k - s0]),
-                    )
-                })
-            },
-        );
+        let s0 = self.span.start;
+        let walls = FluidWalls { x, walls: b, r2max };
+        self.walls.build(x.len(), &walls, |_, k, xik, r2| {
+            let r = r2.sqrt();
+            (kernel.grad(xik, r), kernel.w(r) * inv_sum[k - s0])
+        });
     }
-
     /// The walls' stiffness extrapolated from the fluid's `k`, k_b = sum_f w_bf k_f, plus the
     /// hydrostatic offset when `offset` (applied once per solve: the iterations add increments),
     /// into `out` (one per wall particle of the span, b at `b - span.start`).

@@ -45,7 +45,13 @@ fn visit<T: Real, K: Kernel, const P: bool>(
     let xi = x[i];
     let mut sum = kernel.w(T::ZERO);
     if let Some(b) = boundary {
-        b.for_each_neighbor_of::<P>(i, xi, r2max, |_, _, r2| sum += kernel.w(r2.sqrt()));
+        b.for_each_neighbor_of::<P>(
+            i,
+            xi,
+            r2max,
+            #[inline(always)]
+            |_, _, r2| sum += kernel.w(r2.sqrt()),
+        );
     }
     match lists {
         // the listed half shell, in the order cell iteration visited it at the build

@@ -348,14 +348,20 @@ fn forces_impl<
         // between two walls has no one wall to move into)
         let impedance = b.impedance.filter(|_| PRESSURE).and_then(|z| {
             let (mut g, mut size) = (T::V::ZERO, T::ZERO);
-            b.for_each_neighbor_of::<P>(i, xi, c.r2max, |_, xij, r2| {
-                if r2 > T::ZERO {
-                    let r = r2.sqrt();
-                    let dw = kernel.dw_dr(r);
-                    g += xij * (dw / r);
-                    size -= dw;
-                }
-            });
+            b.for_each_neighbor_of::<P>(
+                i,
+                xi,
+                c.r2max,
+                #[inline(always)]
+                |_, xij, r2| {
+                    if r2 > T::ZERO {
+                        let r = r2.sqrt();
+                        let dw = kernel.dw_dr(r);
+                        g += xij * (dw / r);
+                        size -= dw;
+                    }
+                },
+            );
             let len = g.length_squared().sqrt();
             (len > T::from_f64(1e-6) * size).then(|| (z, g * (T::ONE / len)))
         });
@@ -372,17 +378,23 @@ fn forces_impl<
         // the impedance chosen once per particle, each loop compiled for its case
         macro_rules! sweep {
             ($imp:literal, $z:expr) => {
-                b.for_each_neighbor_of::<P>(i, xi, c.r2max, |k, xij, r2| {
-                    add(pair_terms::<T, K, VISC, PRESSURE, CONT, DIFFUSE, $imp>(
-                        kernel,
-                        c,
-                        xij,
-                        r2,
-                        own,
-                        nb(k),
-                        $z,
-                    ))
-                })
+                b.for_each_neighbor_of::<P>(
+                    i,
+                    xi,
+                    c.r2max,
+                    #[inline(always)]
+                    |k, xij, r2| {
+                        add(pair_terms::<T, K, VISC, PRESSURE, CONT, DIFFUSE, $imp>(
+                            kernel,
+                            c,
+                            xij,
+                            r2,
+                            own,
+                            nb(k),
+                            $z,
+                        ))
+                    },
+                )
             };
         }
         match impedance {
@@ -398,7 +410,21 @@ fn forces_impl<
         let own = (pr_i, rho_i, vi);
         let mut a = c.gravity;
         let mut d = T::ZERO;
-        let mut add = |j: usize, xij: T::V, r2: T, w: &mut Out<'_, T>| {
+        // a fluid pair's terms, added to i's sums and to j: a function forced inline, since a
+        // closure called from the two walks below was called per pair (measured: docs/
+        // performance.md)
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn add<T: Real, K: Kernel, const VISC: u8, const PRESSURE: bool, const CONT: bool>(
+            kernel: &SmoothingKernel<T, K>,
+            c: &Constants<T>,
+            fluid: &FluidView<'_, T>,
+            own: (T, T, T::V),
+            (j, xij, r2): (usize, T::V, T),
+            a: &mut T::V,
+            d: &mut T,
+            w: &mut Out<'_, T>,
+        ) {
             let nb = Neighbor {
                 pr: fluid.pr[j],
                 rho: fluid.rho[j],
@@ -406,22 +432,25 @@ fn forces_impl<
                 v_real: fluid.v[j],
             };
             let t = pair_terms::<T, K, VISC, PRESSURE, CONT, CONT, false>(
-                kernel, &c, xij, r2, own, nb, None,
+                kernel, c, xij, r2, own, nb, None,
             );
-            a += t.acc_i;
+            *a += t.acc_i;
             let (aj, dj) = w.at(j);
             *aj += t.acc_j;
             if let Some(dj) = dj {
-                d += t.drho_i;
+                *d += t.drho_i;
                 *dj += t.drho_j;
             }
+        }
+        let add = |j: usize, xij: T::V, r2: T, a: &mut T::V, d: &mut T, w: &mut Out<'_, T>| {
+            add::<T, K, VISC, PRESSURE, CONT>(kernel, &c, &fluid, own, (j, xij, r2), a, d, w)
         };
         match lists {
             // the listed half shell (within the support and a skin at the build), in the
             // order cell iteration visited it then
             Some(l) => {
                 l.for_each_within::<T, P>(i, xi, fluid.x, fluid.grid, c.r2max, |j, xij, r2| {
-                    add(j, xij, r2, w)
+                    add(j, xij, r2, &mut a, &mut d, w)
                 })
             }
             None => fluid
@@ -431,7 +460,7 @@ fn forces_impl<
                         let xij = image - xj;
                         let r2 = xij.length_squared();
                         if r2 < c.r2max {
-                            add(st + k, xij, r2, w);
+                            add(st + k, xij, r2, &mut a, &mut d, w);
                         }
                     }
                 }),
