@@ -421,8 +421,10 @@ def test_ctrl_c_leaves_complete_output(tmp_path):
         # default disposition, so that Python installs its KeyboardInterrupt handler
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
+    # frame 4's file: frame 3 is then listed in series.pvd too (a signal between a frame's
+    # file and its entry leaves one frame fewer listed, complete all the same)
     deadline = time.time() + 60
-    while not (out / "frame_00003.vtu").exists() and time.time() < deadline:
+    while not (out / "frame_00004.vtu").exists() and time.time() < deadline:
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     stdout, _ = proc.communicate(timeout=60)
