@@ -1,6 +1,7 @@
 //! The equation of state: the Tait equation (Monaghan 1994, "Simulating free surface flows
 //! with SPH", J. Comput. Phys. 110), optionally clamped at p >= 0, plus a background pressure.
 
+use crate::par::Chunked;
 use crate::real::Real;
 use rayon::prelude::*;
 
@@ -110,7 +111,7 @@ impl<T: Real> Tait<T> {
 pub fn equation_of_state<T: Real>(eos: &Tait<T>, rho: &[T], pr: &mut [T]) {
     pr.par_iter_mut()
         .zip(rho.par_iter())
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(pr, &r)| *pr = eos.pressure(r) / (r * r));
 }
 

@@ -17,6 +17,7 @@ pub mod kernel;
 pub mod motion;
 pub mod neighbors;
 pub mod open;
+pub mod par;
 pub mod params;
 pub mod particles;
 pub mod preflight;

@@ -4,6 +4,7 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::par::Chunked;
 use crate::params::{Choice, Params, Solver, TimeStep};
 use crate::particles::{Fluid, WallView, Walls};
 use crate::real::Real;
@@ -198,7 +199,7 @@ fn fluid_inside_walls<T: Real, K: Kernel>(c: &Checks<'_, T, K>) -> Option<Findin
     let threshold = limit * c.lattice_density;
     let (count, worst) = (0..c.fluid.x.len())
         .into_par_iter()
-        .with_min_len(1024)
+        .chunked(1024)
         .map(|i| {
             let xi = c.fluid.x[i];
             let mut sum = T::ZERO;
@@ -299,7 +300,7 @@ fn fluid_pairs<T: Real>(x: &[T::V], grid: &CellGrid<T>, ids: &[u32], radius: T) 
     let r2 = radius * radius;
     (0..x.len())
         .into_par_iter()
-        .with_min_len(1024)
+        .chunked(1024)
         .map(|i| {
             let mut c = Close::NONE;
             for_each_neighbor_any(grid, x, x[i], r2, |j, _, d2| {
@@ -330,7 +331,7 @@ fn fluid_wall_pairs<T: Real>(
     let r2 = radius * radius;
     (0..x.len())
         .into_par_iter()
-        .with_min_len(1024)
+        .chunked(1024)
         .map(|i| {
             let mut c = Close::NONE;
             for_each_neighbor_any(b.grid, b.x, x[i], r2, |j, _, d2| {

@@ -13,6 +13,7 @@
 use crate::error::SphError;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::par::Chunked;
 use crate::params::Choice;
 use crate::particles::{Fluid, MIN_LEN};
 use crate::real::{Real, Vector};
@@ -76,7 +77,7 @@ pub fn sample<T: Real, K: Kernel>(
 ) -> Vec<Vec<f64>> {
     let at: Vec<[f64; 4]> = points
         .par_iter()
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .map(|&x| interpolate(probe, x))
         .collect();
     fields
@@ -131,6 +132,7 @@ pub fn parse_fields<S: AsRef<str>>(names: &[S]) -> Result<Vec<Field>, SphError> 
 mod tests {
     use super::*;
     use crate::kernel::CubicSpline;
+    use crate::neighbors::SERIAL_LEN;
     use crate::sampling::lattice;
     use crate::sph;
     use crate::testutil::uniform;
@@ -323,8 +325,8 @@ mod tests {
                     grid: &grid,
                 };
                 let mut s = 1u64;
-                // more than 2 x MIN_LEN points: the parallel loop splits
-                let pts: Vec<glam::Vec2> = (0..4 * MIN_LEN)
+                // more than 2 x MIN_LEN points, and over SERIAL_LEN: the parallel loop splits
+                let pts: Vec<glam::Vec2> = (0..(4 * MIN_LEN).max(2 * SERIAL_LEN))
                     .map(|_| {
                         glam::Vec2::new(
                             uniform(&mut s, -1.0, 11.0) as f32,

@@ -21,6 +21,7 @@
 //! the solvers' files for their measured limits).
 
 use crate::error::SphError;
+use crate::par::Chunked;
 use crate::params::Params;
 use crate::real::{vec_to, Real, Vector};
 use rayon::prelude::*;
@@ -115,7 +116,7 @@ impl StepLimits {
 /// The largest |x| over `xs`, as f64 (0 for none); order-independent, so deterministic.
 pub fn max_norm<T: Real>(xs: &[T::V]) -> f64 {
     xs.par_iter()
-        .with_min_len(4096)
+        .chunked(4096)
         .map(|v| v.length_squared().to_f64().sqrt())
         .reduce(|| 0.0, f64::max)
 }

@@ -12,6 +12,7 @@ use crate::kernel::{CubicSpline, Kernel, SmoothingKernel};
 use crate::motion::Motion;
 use crate::neighbors::{CellGrid, NeighborLists};
 use crate::open::{retain_flagged, Emitter, Ids, Outlet, Row};
+use crate::par::Chunked;
 use crate::params::{
     positive, scene_sound_speed, scene_speed, Choice, DtSource, Outside, Params, ParticleMass,
     PreflightMode, SoundSpeedRule, SoundSpeedSource, TimeStep, WallModel, WallSlip,
@@ -942,14 +943,14 @@ impl<T: Real, K: Kernel> World<T, K> {
         let x = &self.fluid.x;
         if !x
             .par_iter()
-            .with_min_len(4 * MIN_LEN)
+            .chunked(4 * MIN_LEN)
             .any(|&p| taker(p).is_some())
         {
             return;
         }
         let taken: Vec<Option<u32>> = x
             .par_iter()
-            .with_min_len(4 * MIN_LEN)
+            .chunked(4 * MIN_LEN)
             .map(|&p| taker(p))
             .collect();
         let n = x.len();
@@ -1225,7 +1226,7 @@ impl<T: Real, K: Kernel> World<T, K> {
         x.len() == x0.len()
             && x.par_iter()
                 .zip(x0.par_iter())
-                .with_min_len(4 * MIN_LEN)
+                .chunked(4 * MIN_LEN)
                 .all(|(&a, &b)| (a - b).length_squared() <= limit)
     }
 

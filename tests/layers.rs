@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 /// The layers, top (depends on nothing) to bottom. A module may import only from layers
 /// above its own.
 const LAYERS: &[&[&str]] = &[
-    &["real", "error", "testutil"],
+    &["real", "error", "testutil", "par"],
     &["aabb", "motion", "open"],
     &["kernel"],
     &["neighbors"],

@@ -9,6 +9,7 @@ use crate::aabb::Aabb;
 use crate::eos::Tait;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::for_each_neighbor_any;
+use crate::par::Chunked;
 use crate::particles::{FluidView, Walls};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -45,7 +46,7 @@ pub fn update_pressure<T: Real, K: Kernel>(
                     .zip(walls.acc[r].par_iter()),
             ),
         )
-        .with_min_len(256)
+        .chunked(256)
         .for_each(|(((rho_w, pr_w), vv), (&xw, (&vw, &aw)))| {
             let (mut sw, mut sp, mut sr, mut sv) = (T::ZERO, T::ZERO, T::V::ZERO, T::V::ZERO);
             if fluid_reach.is_some_and(|b| b.contains(xw)) {

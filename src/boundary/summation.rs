@@ -9,6 +9,7 @@ use crate::aabb::Aabb;
 use crate::eos::{equation_of_state, Tait};
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor, CellGrid};
+use crate::par::Chunked;
 use crate::particles::{Walls, MIN_LEN};
 use crate::real::Real;
 use crate::sph;
@@ -101,7 +102,7 @@ fn boundary_density_impl<T: Real, K: Kernel, const P: bool>(
     let r2max = kernel.support_sq();
     rho.par_iter_mut()
         .zip(bx.par_iter().zip(rho_static.par_iter()))
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(rho_b, (&xb, &rs))| {
             let mut sum = T::ZERO;
             if reach.is_some_and(|r| r.contains(xb)) {

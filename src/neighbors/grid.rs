@@ -26,6 +26,7 @@
 //! own precision, is below the radius lies in neighbouring cells, also in f32 and far from the
 //! origin.
 
+use crate::par::Chunked;
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
 use std::cmp::Ordering;
@@ -87,7 +88,7 @@ fn sort_by_cell<K: Ord + Sync>(
     order
         .par_iter_mut()
         .enumerate()
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(i, o)| *o = i as u32);
     order.par_sort_unstable_by(|a, b| {
         keys[*a as usize]
@@ -511,7 +512,7 @@ impl<T: Real> CellGrid<T> {
         keys.resize(points.len(), K::default());
         keys.par_iter_mut()
             .zip(points.par_iter())
-            .with_min_len(MIN_LEN)
+            .chunked(MIN_LEN)
             .for_each(|(k, &p)| {
                 let (cx, cy) = self.cell_coords(p);
                 *k = key(cx, cy);
@@ -525,7 +526,7 @@ impl<T: Real> CellGrid<T> {
         dst.par_extend(
             self.order
                 .par_iter()
-                .with_min_len(MIN_LEN)
+                .chunked(MIN_LEN)
                 .map(|&o| src[o as usize]),
         );
     }
@@ -763,7 +764,7 @@ impl<T: Real> CellGrid<T> {
         let first = points[0];
         let (lo, hi) = points
             .par_iter()
-            .with_min_len(MIN_LEN)
+            .chunked(MIN_LEN)
             .fold(|| (first, first), |(lo, hi), &p| (lo.min(p), hi.max(p)))
             .reduce(|| (first, first), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         self.lo = lo;

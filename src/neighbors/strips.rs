@@ -239,10 +239,7 @@ pub fn for_each_strip<T: Real, S: Slab>(
     }
 }
 
-/// Below this many points a pass runs its strips on the calling thread: measured on the seed's
-/// dam break (1,024 fluid particles, 2 threads), handing half of a colour to a second thread
-/// cost more than it saved (docs/performance.md).
-pub const SERIAL_LEN: usize = 2048;
+pub use crate::par::SERIAL_LEN;
 
 /// How [`split`] runs its tasks.
 #[derive(Clone, Copy)]

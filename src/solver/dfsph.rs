@@ -65,6 +65,7 @@ use crate::neighbors::{
     for_each_neighbor_any, for_each_strip_point, for_each_upper_neighbor, Add, CellGrid, Colour,
     NeighborLists, Sum,
 };
+use crate::par::Chunked;
 use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
@@ -275,16 +276,14 @@ impl<T: Real> Dfsph<T> {
             ph.acc
                 .par_iter_mut()
                 .zip(st.acc_div.par_iter())
-                .with_min_len(1024)
+                .chunked(1024)
                 .for_each(|(a, &d)| *a += d);
         }
         // density solve: rho + dt Drho/Dt -> rho0 for v + dt acc, warm-started from the last
         // step's pressure (kept in pr, which moves with the particles)
         f.pr.resize(n, T::ZERO);
         let half = T::from_f64(0.5);
-        f.pr.par_iter_mut()
-            .with_min_len(1024)
-            .for_each(|p| *p *= half);
+        f.pr.par_iter_mut().chunked(1024).for_each(|p| *p *= half);
         // the walls' hydrostatic offset enters here, once: the iterations add increments
         st.pairs.wall_stiffness(&f.pr, true, &mut st.k_wall);
         add_pressure_acceleration(&st.pairs, ph.grid, ph.mass, &f.pr, &st.k_wall, &mut *ph.acc);
@@ -321,7 +320,7 @@ impl<T: Real> Dfsph<T> {
                 // the correction just computed is not applied: take it back out of pr
                 f.pr.par_iter_mut()
                     .zip(st.k.par_iter())
-                    .with_min_len(1024)
+                    .chunked(1024)
                     .for_each(|(p, &k)| *p -= k);
                 break;
             }
@@ -369,7 +368,7 @@ impl<G: Copy + Default + Send + Sync> PairList<G> {
         self.start[1..]
             .par_iter_mut()
             .enumerate()
-            .with_min_len(MIN_LEN)
+            .chunked(MIN_LEN)
             .for_each(|(i, c)| {
                 let mut k = 0;
                 nb.each(i, |_, _, _| k += 1);
@@ -586,7 +585,7 @@ impl<T: Real> Pairs<T> {
             .par_iter_mut()
             .zip(self.offset.par_iter_mut())
             .enumerate()
-            .with_min_len(MIN_LEN)
+            .chunked(MIN_LEN)
             .for_each(|(w, (inv, off))| {
                 let (mut sw, mut sr) = (T::ZERO, T::V::ZERO);
                 sources.each(w, |j, xbj, r2| {
@@ -615,7 +614,7 @@ impl<T: Real> Pairs<T> {
         out.resize(self.sources.len(), T::ZERO);
         out.par_iter_mut()
             .enumerate()
-            .with_min_len(MIN_LEN)
+            .chunked(MIN_LEN)
             .for_each(|(w, kb)| {
                 let (fs, ws) = self.sources.of(w);
                 let mut sum = if offset { self.offset[w] } else { T::ZERO };
@@ -666,7 +665,7 @@ fn alpha<T: Real>(
     let (grad_sum, grad_sq) = (&grad_sum[..], &grad_sq[..]);
     out.par_iter_mut()
         .enumerate()
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(i, a)| {
             let fluid = grad_sum[i];
             let (mut wall, mut own) = (T::V::ZERO, T::V::ZERO);
@@ -774,7 +773,7 @@ pub fn divergence_stiffness<T: Real>(
     let scale = T::from_f64(RELAXATION) / (dt * dt);
     k.par_iter_mut()
         .enumerate()
-        .with_min_len(4 * MIN_LEN)
+        .chunked(4 * MIN_LEN)
         .for_each(|(i, ki)| *ki = err_of(i) * scale * alpha[i] / rho[i]);
     mean_relative(rho.len(), rho0, partial, err_of)
 }
@@ -801,7 +800,7 @@ pub fn density_stiffness<T: Real>(
     k.par_iter_mut()
         .zip(total.par_iter_mut())
         .enumerate()
-        .with_min_len(4 * MIN_LEN)
+        .chunked(4 * MIN_LEN)
         .for_each(|(i, (ki, ti))| {
             *ki = excess(i) * scale * alpha[i] / rho[i];
             *ti += *ki;

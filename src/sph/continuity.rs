@@ -6,6 +6,7 @@
 use super::shifting::Shifting;
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::par::Chunked;
 use crate::particles::MIN_LEN;
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -56,7 +57,7 @@ pub fn density_gradient<T: Real, K: Kernel>(
     let r2max = kernel.support_sq();
     out.par_iter_mut()
         .enumerate()
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(i, g)| {
             let (xi, rho_i) = (x[i], rho[i]);
             let mut sum = T::V::ZERO;
@@ -87,7 +88,7 @@ pub fn advance_density<T: Real>(
         .par_iter_mut()
         .zip(rho.par_iter().zip(rate.par_iter()))
         .enumerate()
-        .with_min_len(4 * MIN_LEN)
+        .chunked(4 * MIN_LEN)
         .filter_map(|(i, (d, (&r, &rate)))| {
             *d = r + dt * rate;
             if let Some((sh, grad_rho)) = shifting {

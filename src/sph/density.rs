@@ -2,6 +2,7 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_strip_point, CellGrid, Colour, NeighborLists, Sum, Window};
+use crate::par::Chunked;
 use crate::particles::{WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -89,7 +90,5 @@ fn density_impl<T: Real, K: Kernel, const P: bool>(
             visit::<T, K, P>(kernel, x, grid, boundary, lists, cell, i, w)
         });
     }
-    rho.par_iter_mut()
-        .with_min_len(MIN_LEN)
-        .for_each(|r| *r *= mass);
+    rho.par_iter_mut().chunked(MIN_LEN).for_each(|r| *r *= mass);
 }

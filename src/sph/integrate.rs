@@ -2,6 +2,7 @@
 
 use super::shifting::Shifting;
 use crate::aabb::{wrap, Aabb};
+use crate::par::Chunked;
 use crate::particles::MIN_LEN;
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -39,7 +40,7 @@ pub fn integrate<T: Real>(
         .par_iter_mut()
         .zip(x_out.par_iter_mut())
         .enumerate()
-        .with_min_len(4 * MIN_LEN)
+        .chunked(4 * MIN_LEN)
         .filter_map(|(i, (vo, xo))| {
             let vn = v[i] + acc[i] * dt;
             let mut xn = x[i] + vn * dt;

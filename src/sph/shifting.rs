@@ -5,6 +5,7 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::par::Chunked;
 use crate::particles::{WallView, MIN_LEN};
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -25,7 +26,7 @@ pub fn concentration_gradient<T: Real, K: Kernel>(
     let r2max = kernel.support_sq();
     out.par_iter_mut()
         .zip(x.par_iter())
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(g, &xi)| {
             let mut sum = T::V::ZERO;
             for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {

@@ -21,6 +21,7 @@
 
 use crate::kernel::{Kernel, SmoothingKernel};
 use crate::neighbors::{for_each_neighbor_any, CellGrid};
+use crate::par::Chunked;
 use crate::particles::MIN_LEN;
 use crate::real::{Real, Vector};
 use rayon::prelude::*;
@@ -46,9 +47,7 @@ const NORM_2D: f64 = 25280.0 / 627.0 / std::f64::consts::PI;
 /// ([`super::concentration_gradient`] without walls), which this scales by c.
 pub fn scale_to_normals<T: Real, K: Kernel>(kernel: &SmoothingKernel<T, K>, n: &mut [T::V]) {
     let c = kernel.support();
-    n.par_iter_mut()
-        .with_min_len(MIN_LEN)
-        .for_each(|v| *v = *v * c);
+    n.par_iter_mut().chunked(MIN_LEN).for_each(|v| *v = *v * c);
 }
 
 /// Adds the surface tension acceleration of coefficient `gamma` (module docs) to `acc`, from
@@ -71,7 +70,7 @@ pub fn add_surface_tension<T: Real, K: Kernel>(
     let two_rho0 = T::from_f64(2.0) * rest_density;
     acc.par_iter_mut()
         .zip(x.par_iter().zip(rho.par_iter().zip(normals.par_iter())))
-        .with_min_len(MIN_LEN)
+        .chunked(MIN_LEN)
         .for_each(|(a, (&xi, (&rho_i, &n_i)))| {
             let mut sum = T::V::ZERO;
             for_each_neighbor_any(grid, x, xi, r2max, |j, xij, r2| {
