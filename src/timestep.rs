@@ -238,12 +238,63 @@ pub fn adaptive_dt<T: Real>(
             },
         });
     }
-    Ok(dt.min(cap))
+    Ok(split(dt, cap))
+}
+
+/// The step that reaches the time `cap` ahead in equal steps of at most `dt`: `cap / n` for
+/// the fewest steps n that do (n = 1 when `cap <= dt`). Taking `dt` and then the remainder
+/// would end a stretch on a step of any length down to round-off, and a step much shorter
+/// than the one before is what DFSPH's warm start and the density's rate of change handle
+/// worst: measured, SPlisHSPlasH's dam break at 256 fluid particles (DFSPH, summation walls,
+/// frames every 0.01 s, steps of 9.0e-3 then 1.0e-3) threw a particle out of the domain at
+/// t = 0.11; in steps of 5e-3 it runs to the end (benches/time_to_result.py). `cap / dt`
+/// within 1e-9 of a whole number counts as that number (no extra step for round-off). No end
+/// (`cap` infinite, a single `step`): `dt`.
+pub fn split(dt: f64, cap: f64) -> f64 {
+    if cap <= dt || !cap.is_finite() {
+        return dt.min(cap);
+    }
+    let n = (cap / dt - 1e-9).ceil().max(1.0);
+    cap / n
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stretch_is_reached_in_equal_steps() {
+        // no end: the step itself
+        assert_eq!(split(0.0075, f64::INFINITY), 0.0075);
+        // a cap within one step: taken whole
+        assert_eq!(split(0.0075, 0.005), 0.005);
+        assert_eq!(split(0.0075, 0.0075), 0.0075);
+        // 0.0075 then 0.0025 before; now two of 0.005, and the second is the rest
+        assert_eq!(split(0.0075, 0.01), 0.005);
+        assert_eq!(split(0.0075, 0.01 - 0.005), 0.005);
+        // a whole number of steps up to round-off takes that many, not one more
+        for (dt, n) in [
+            (0.005, 2.0),
+            (0.1, 3.0),
+            (1e-3, 10_000.0),
+            (0.01 / 7.0, 7.0),
+        ] {
+            let cap = dt * n;
+            let s = split(dt, cap);
+            assert!((cap / s - n).abs() < 1e-6, "dt {dt}, n {n}: {s}");
+            assert!(s <= dt * (1.0 + 1e-9));
+        }
+        // n equal steps: never longer than dt, and with n > 1 longer than dt (n - 1) / n
+        // (n - 1 steps of dt would not have reached the cap)
+        for k in 1..2000 {
+            let (dt, cap) = (1e-3, k as f64 * 3.7e-4);
+            let s = split(dt, cap);
+            let n = (cap / s).round();
+            assert!(s <= dt * (1.0 + 1e-12), "{cap}: {s}");
+            assert!(n == 1.0 || s > dt * (n - 1.0) / n, "{cap}: {s}");
+            assert!((n * s - cap).abs() <= 1e-12 * cap);
+        }
+    }
 
     fn limits(c: f64, nu: f64, v: f64, a: f64) -> StepLimits {
         StepLimits {

@@ -1071,7 +1071,9 @@ impl<T: Real, K: Kernel> World<T, K> {
     }
 
     /// Steps until the clock reaches `t_end`. A fixed step takes round((t_end - t) / dt)
-    /// steps; an adaptive one shortens its last step to land on t_end. Returns the steps taken.
+    /// steps; an adaptive one takes each step as the rest over the fewest steps of its size
+    /// that reach t_end ([`crate::timestep::split`]), so it lands on t_end in equal steps
+    /// rather than full ones and a remainder. Returns the steps taken.
     pub fn step_until(&mut self, t_end: f64) -> Result<u64, SphError> {
         let start = self.steps;
         self.step_until_paused(t_end, || false)?;

@@ -33,7 +33,10 @@
 //! walls sorted into wider cells: their sums in another order; each fluid particle's listed
 //! wall neighbours give the bits the walls' grid gives, checked by running both), and 7 of them
 //! when the lists' reach gained 1e-5 of the support for rounding and a short periodic axis
-//! began to cut the skin (cells of a slightly different width sort some particles otherwise).
+//! began to cut the skin (cells of a slightly different width sort some particles otherwise),
+//! and the three f64 adaptive runs (which end on `step_until`) when an adaptive step began to
+//! reach a stretch's end in equal steps instead of full steps and a remainder (timestep::split;
+//! their f32 twins took the same steps either way).
 //! They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
@@ -339,11 +342,11 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/quintic_spline/summation", "f32", 0x249c8078193283ec),
     ("dfsph/quintic_spline/adami", "f64", 0xa4b57555693a1bf2),
     ("dfsph/quintic_spline/adami", "f32", 0x7e71015e31e56c74),
-    ("wcsph/adaptive", "f64", 0x40d5bdb33c65471d),
+    ("wcsph/adaptive", "f64", 0xa4ef96f620cde279),
     ("wcsph/adaptive", "f32", 0x7cb4aa8dbe11912a),
-    ("delta_sph/adaptive", "f64", 0x0fc10e74880f37eb),
+    ("delta_sph/adaptive", "f64", 0x60cd92e5671e8b6d),
     ("delta_sph/adaptive", "f32", 0x0cc12e5090937e55),
-    ("dfsph/adaptive", "f64", 0xa0e25180a6d25f75),
+    ("dfsph/adaptive", "f64", 0x2e6a4d4e2ad4b84c),
     ("dfsph/adaptive", "f32", 0xff5b380ea53db497),
     ("wcsph/periodic-shifting", "f64", 0x4eaf62e676e8e9c3),
     ("wcsph/periodic-shifting", "f32", 0xc5aed03641ef1623),

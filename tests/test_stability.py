@@ -199,6 +199,42 @@ def test_dfsph_is_stable_at_a_small_dt():
     assert o.stable, o
 
 
+def test_step_until_reaches_a_frame_in_equal_steps():
+    """An adaptive step_until ends each stretch in equal steps of at most the cap: a cap of
+    0.0075 reaches t = 0.01 in two steps of 0.005, not 0.0075 and a remainder of 0.0025."""
+    w = small_dam(solver="dfsph", time_step="adaptive", dt=0.0075)
+    assert w.step_until(0.01) == 2
+    assert w.last_dt == pytest.approx(0.005, rel=1e-12)
+    assert w.time == pytest.approx(0.01, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [144, 256, 400])
+def test_dfsph_coarse_dam_break_with_frames_stays_in_the_tank(n):
+    """SPlisHSPlasH's 2D dam break (a 1.5 m column in a 4 m tank; benches/time_to_result.py) at
+    12, 16 and 20 particles per side, DFSPH with summation walls, the derived step cap, a frame
+    every 0.01 s: at 16 per side, steps of 9.0e-3 each followed by a remainder of 1.0e-3 threw
+    a particle out of the domain at t = 0.11 (a short step after a long one, which DFSPH's warm
+    start handles worst); reaching each frame in equal steps keeps every particle in the tank
+    and below twice the free-fall speed of the column, sqrt(2 g 1.5) = 5.4 m/s."""
+    a, tank, g = 1.5, 4.0, 9.81
+    dx = a / round(math.sqrt(n))
+    m = 3 * dx
+    tank = round(tank / dx) * dx
+    w = sloshy.SphWorld(
+        spacing=dx, gravity=(0.0, -g), solver="dfsph", wall_model="summation",
+        time_step="adaptive", domain=(-m, -m, tank + m, tank + m),
+    )  # fmt: skip
+    w.add_boundary(sloshy.sample_box_walls((-m, -m), (tank + 2 * m, tank + 2 * m), dx, 3))
+    w.add_fluid(sloshy.sample_lattice((0.0, 0.0), (a, a), dx))
+    top = 0.0
+    while w.time < 0.5 - 1e-12:
+        w.step_until(min(0.5, w.time + 0.01))
+        x, v = w.positions, w.velocities
+        assert (x > -0.5 * dx).all() and (x < tank + 0.5 * dx).all(), w.time
+        top = max(top, float(np.linalg.norm(v, axis=1).max()))
+    assert top < 2 * math.sqrt(2 * g * a), top
+
+
 # --------------------------------------------------------------------------- 2. parameters
 
 

@@ -1005,7 +1005,7 @@ def advance(
     """Steps `world` to time `until` (as ``step_until``) or by `steps` steps (a fixed dt),
     applying each of `changes` (a scene's ``run.get("changes", [])``) at its step: with
     a fixed dt the step boundary nearest its time (halves rounded up, as ``step_until``
-    rounds), with an adaptive one exactly at its time (the step shortens to land there).
+    rounds), with an adaptive one exactly at its time (the steps before it land there).
     Changes whose step is where the world starts are applied there (again, if the call before
     ended on it or a checkpoint was saved there: setting a value in force changes nothing);
     those before it are taken as applied (a resumed run holds what they set)."""

@@ -1063,8 +1063,9 @@ impl SphWorld {
     }
 
     /// Advances until the simulated time reaches `time` and returns the steps taken: with a
-    /// fixed dt, round((time - t) / dt) steps; with time_step="adaptive", steps of the adaptive
-    /// size, the last one shortened to land on `time`. GIL released; DivergenceError and
+    /// fixed dt, round((time - t) / dt) steps; with time_step="adaptive", the fewest steps of at
+    /// most the adaptive size that land on `time`, of equal length (each step re-chooses: the
+    /// rest over the steps it still needs). GIL released; DivergenceError and
     /// Ctrl-C as for step().
     #[pyo3(signature = (time))]
     fn step_until(&self, py: Python<'_>, time: &Bound<'_, PyAny>) -> PyResult<u64> {
