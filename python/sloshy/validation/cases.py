@@ -87,8 +87,8 @@ class _Run:
         self.peak_density_error = 0.0
 
     def until(self, until: float) -> None:
-        """Advances to `until` (a fixed dt: whole steps, at least one; adaptive: the last step
-        lands on it) and records the density error."""
+        """Advances to `until` (a fixed dt: whole steps, at least one; adaptive: equal steps
+        that land on it) and records the density error."""
         world = self.world
         if world.step_until(until) == 0 and world.time < until:
             world.step(1)  # less than half a step was left: the caller's loop must still advance
