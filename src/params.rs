@@ -485,6 +485,18 @@ pub(crate) fn positive(name: &'static str, x: f64) -> Result<f64, SphError> {
     }
 }
 
+/// `x` if it is finite and >= 0, else the error naming `name`.
+fn non_negative(name: &'static str, x: f64) -> Result<f64, SphError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(SphError::invalid(
+            name,
+            format!("must be non-negative and finite, got {x}"),
+        ))
+    }
+}
+
 impl Params {
     /// The spacing dx in use.
     pub fn resolved_spacing(&self) -> f64 {
@@ -527,12 +539,7 @@ impl Params {
                 format!("must be finite, got {:?}", self.gravity),
             ));
         }
-        if !(self.viscosity.is_finite() && self.viscosity >= 0.0) {
-            return Err(SphError::invalid(
-                "viscosity",
-                format!("must be non-negative and finite, got {}", self.viscosity),
-            ));
-        }
+        non_negative("viscosity", self.viscosity)?;
         positive("gamma", self.gamma)?;
         positive("eta", self.eta)?;
         match self.sound_speed {
@@ -618,24 +625,8 @@ impl Params {
                 ),
             ));
         }
-        if !(self.particle_shifting.is_finite() && self.particle_shifting >= 0.0) {
-            return Err(SphError::invalid(
-                "particle_shifting",
-                format!(
-                    "must be non-negative and finite, got {}",
-                    self.particle_shifting
-                ),
-            ));
-        }
-        if !(self.surface_tension.is_finite() && self.surface_tension >= 0.0) {
-            return Err(SphError::invalid(
-                "surface_tension",
-                format!(
-                    "must be non-negative and finite, got {}",
-                    self.surface_tension
-                ),
-            ));
-        }
+        non_negative("particle_shifting", self.particle_shifting)?;
+        non_negative("surface_tension", self.surface_tension)?;
         if !(self.dt_safety.is_finite() && self.dt_safety > 0.0 && self.dt_safety <= 10.0) {
             return Err(SphError::invalid(
                 "dt_safety",
@@ -679,12 +670,7 @@ impl Params {
                  viscosity",
             ));
         }
-        if !(self.ramp_time.is_finite() && self.ramp_time >= 0.0) {
-            return Err(SphError::invalid(
-                "ramp_time",
-                format!("must be non-negative and finite, got {}", self.ramp_time),
-            ));
-        }
+        non_negative("ramp_time", self.ramp_time)?;
         Ok(())
     }
 

@@ -607,6 +607,7 @@ impl<T: Real> Pairs<T> {
             (kernel.grad(xik, r), kernel.w(r) * inv_sum[k - s0])
         });
     }
+
     /// The walls' stiffness extrapolated from the fluid's `k`, k_b = sum_f w_bf k_f, plus the
     /// hydrostatic offset when `offset` (applied once per solve: the iterations add increments),
     /// into `out` (one per wall particle of the span, b at `b - span.start`).

@@ -415,7 +415,13 @@ fn forces_impl<
         // performance.md)
         #[inline(always)]
         #[allow(clippy::too_many_arguments)]
-        fn add<T: Real, K: Kernel, const VISC: u8, const PRESSURE: bool, const CONT: bool>(
+        fn fluid_pair<
+            T: Real,
+            K: Kernel,
+            const VISC: u8,
+            const PRESSURE: bool,
+            const CONT: bool,
+        >(
             kernel: &SmoothingKernel<T, K>,
             c: &Constants<T>,
             fluid: &FluidView<'_, T>,
@@ -443,7 +449,7 @@ fn forces_impl<
             }
         }
         let add = |j: usize, xij: T::V, r2: T, a: &mut T::V, d: &mut T, w: &mut Out<'_, T>| {
-            add::<T, K, VISC, PRESSURE, CONT>(kernel, &c, &fluid, own, (j, xij, r2), a, d, w)
+            fluid_pair::<T, K, VISC, PRESSURE, CONT>(kernel, &c, &fluid, own, (j, xij, r2), a, d, w)
         };
         match lists {
             // the listed half shell (within the support and a skin at the build), in the
