@@ -21,6 +21,7 @@
 //! would be pushed back by the hydrostatic pressure of the fluid it feeds, and stall).
 
 use crate::error::SphError;
+use std::borrow::Cow;
 use std::ops::Range;
 
 /// An emitting line: rows of particles on the segment `start`..`end`, `spacing` apart along
@@ -219,10 +220,14 @@ impl Outlet {
 
 /// The stable ids of the live fluid particles, by insertion rank (ascending: ids are handed
 /// out in order and never reused, so the order of ranks is the order of ids), and the counts
-/// of particles removed and emitted.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// of particles removed and emitted. While no particle has been removed the ids are the ranks,
+/// 0..next, and are not stored: a closed world pays nothing for them (8 bytes a particle).
+#[derive(Clone, Debug)]
 pub struct Ids {
+    /// The ids by rank once they differ from the ranks; empty while `dense`.
     ids: Vec<u64>,
+    /// The live particles' ids are 0..next.
+    dense: bool,
     next: u64,
     /// Particles removed so far (outlets, and the domain with `outside = "remove"`).
     pub removed: u64,
@@ -230,10 +235,34 @@ pub struct Ids {
     pub emitted: u64,
 }
 
+impl Default for Ids {
+    fn default() -> Self {
+        Self {
+            ids: Vec::new(),
+            dense: true,
+            next: 0,
+            removed: 0,
+            emitted: 0,
+        }
+    }
+}
+
+/// Equal ids and counts, however they are stored.
+impl PartialEq for Ids {
+    fn eq(&self, other: &Self) -> bool {
+        (self.next, self.removed, self.emitted) == (other.next, other.removed, other.emitted)
+            && self.as_slice() == other.as_slice()
+    }
+}
+
 impl Ids {
-    /// The ids by rank.
-    pub fn as_slice(&self) -> &[u64] {
-        &self.ids
+    /// The ids by rank (made from the ranks while they are the ranks).
+    pub fn as_slice(&self) -> Cow<'_, [u64]> {
+        if self.dense {
+            Cow::Owned((0..self.next).collect())
+        } else {
+            Cow::Borrowed(&self.ids)
+        }
     }
 
     /// The id the next particle gets.
@@ -244,24 +273,37 @@ impl Ids {
     /// Ids for `n` new particles (the next ranks).
     pub fn push(&mut self, n: usize) -> Range<u64> {
         let r = self.next..self.next + n as u64;
-        self.ids.extend(r.clone());
+        if !self.dense {
+            self.ids.extend(r.clone());
+        }
         self.next = r.end;
         r
     }
 
     /// The stable id of the particle of rank `rank`.
     pub fn id(&self, rank: u32) -> u64 {
-        self.ids.get(rank as usize).copied().unwrap_or(rank as u64)
+        match self.dense {
+            true => rank as u64,
+            false => self.ids.get(rank as usize).copied().unwrap_or(rank as u64),
+        }
     }
 
     /// The ranks of the live particles whose ids are in `ids`.
     pub fn ranks(&self, ids: &Range<u64>) -> Range<usize> {
+        if self.dense {
+            let at = |id: u64| id.min(self.next) as usize;
+            return at(ids.start)..at(ids.end);
+        }
         self.ids.partition_point(|&i| i < ids.start)..self.ids.partition_point(|&i| i < ids.end)
     }
 
     /// Drops the ranks flagged in `dead` (one flag per rank); returns each old rank's new
     /// rank (the survivors keep their order).
     pub fn remove(&mut self, dead: &[bool]) -> Vec<u32> {
+        if self.dense {
+            self.ids = (0..self.next).collect();
+            self.dense = false;
+        }
         debug_assert_eq!(dead.len(), self.ids.len());
         let mut new_rank = Vec::with_capacity(dead.len());
         let mut next = 0u32;
@@ -306,7 +348,9 @@ impl Ids {
                 format!("must be above every id, got {next} with id {}", ids[n - 1]),
             ));
         }
-        self.ids = ids.to_vec();
+        // strictly ascending, n of them, all below next = n: exactly 0..n, kept as ranks
+        self.dense = ids.len() as u64 == next;
+        self.ids = if self.dense { Vec::new() } else { ids.to_vec() };
         self.next = next;
         self.removed = removed;
         self.emitted = emitted;
@@ -404,7 +448,7 @@ mod tests {
         let mut ids = Ids::default();
         assert_eq!(ids.push(5), 0..5);
         let new_rank = ids.remove(&[false, true, false, true, false]);
-        assert_eq!(ids.as_slice(), &[0, 2, 4]);
+        assert_eq!(*ids.as_slice(), [0, 2, 4]);
         assert_eq!(new_rank[0], 0);
         assert_eq!(new_rank[2], 1);
         assert_eq!(new_rank[4], 2);
@@ -415,5 +459,37 @@ mod tests {
         assert!(ids.restore(&[3, 2], 9, 0, 0, 2).is_err());
         assert!(ids.restore(&[2, 3], 3, 0, 0, 2).is_err());
         assert!(ids.restore(&[2, 3], 4, 1, 0, 2).is_ok());
+        assert_eq!(*ids.as_slice(), [2, 3]);
+    }
+
+    #[test]
+    fn ids_that_are_the_ranks_are_not_stored_and_read_alike() {
+        // the same history, once kept as ranks (no removal) and once stored (a restore of
+        // ids that are not 0..next, then one of ids that are): equal in every answer
+        let mut dense = Ids::default();
+        dense.push(4);
+        dense.push(3);
+        assert!(dense.ids.is_empty());
+        assert_eq!(*dense.as_slice(), [0, 1, 2, 3, 4, 5, 6]);
+        assert_eq!((dense.id(5), dense.next()), (5, 7));
+        assert_eq!(dense.ranks(&(2..5)), 2..5);
+        assert_eq!(dense.ranks(&(5..40)), 5..7);
+        let mut stored = Ids::default();
+        assert!(stored.restore(&[1, 2], 3, 1, 0, 2).is_ok());
+        assert!(!stored.ids.is_empty());
+        assert!(stored.restore(&[0, 1, 2, 3], 4, 0, 0, 4).is_ok());
+        assert!(
+            stored.ids.is_empty(),
+            "0..next restored: kept as ranks again"
+        );
+        stored.push(3);
+        assert_eq!(stored, dense);
+        // the first removal stores them
+        let new_rank = dense.remove(&[true, false, false, false, false, false, true]);
+        assert_eq!(*dense.as_slice(), [1, 2, 3, 4, 5]);
+        assert_eq!((new_rank[1], new_rank[6]), (0, 5));
+        assert_eq!(dense.ranks(&(2..5)), 1..4);
+        assert_eq!(dense.removed, 2);
+        assert_ne!(stored, dense);
     }
 }

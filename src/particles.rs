@@ -638,9 +638,10 @@ impl<T: Real> Walls<T> {
             self.fluid_lists_valid = false;
             return;
         }
-        self.fluid_lists
+        // lists too large for their u32 row starts are not kept: the sweeps search the cells
+        self.fluid_lists_valid = self
+            .fluid_lists
             .build_across(fluid, x, &self.grid, &self.x, radius);
-        self.fluid_lists_valid = true;
     }
 
     /// Forgets the fluid's wall lists (the fluid was re-sorted without them).

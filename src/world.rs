@@ -833,7 +833,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     }
 
     /// The live fluid particles' stable ids, in the order of every fluid array (ascending).
-    pub fn fluid_ids(&self) -> &[u64] {
+    pub fn fluid_ids(&self) -> std::borrow::Cow<'_, [u64]> {
         self.ids.as_slice()
     }
 
@@ -1202,14 +1202,17 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// Lists the pairs within the support plus the skin at the build positions: fluid pairs,
     /// and each fluid particle's wall neighbours (kept by the walls, valid until they move).
+    /// Lists too large for their `u32` row starts are not built: the passes then search the
+    /// cells, with the same results, and the next step tries again.
     fn build_lists(&mut self) {
         let radius = T::from_f64(self.verlet.reach);
-        self.verlet
+        let built = self
+            .verlet
             .lists
             .build(&self.grid, &self.verlet.x_build, radius);
         self.walls
             .build_fluid_lists(&self.grid, &self.verlet.x_build, radius);
-        self.verlet.built = true;
+        self.verlet.built = built;
         self.verlet.restored = false;
         self.verlet.builds += 1;
     }

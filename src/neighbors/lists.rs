@@ -19,8 +19,9 @@ use crate::real::{Real, Vector};
 #[derive(Clone, Debug, Default)]
 pub struct NeighborLists {
     /// Row starts: slot i's neighbours are `slots[start[i]..start[i + 1]]` (n + 1 entries;
-    /// `usize`, as a world's pairs may pass 2^32).
-    start: Vec<usize>,
+    /// `u32`, 4 bytes a point less than `usize`: lists of 2^32 - 1 pairs or more are not
+    /// built, see [`NeighborLists::build`]).
+    start: Vec<u32>,
     /// The neighbours, row after row.
     slots: Vec<u32>,
 }
@@ -29,7 +30,7 @@ impl NeighborLists {
     /// The listed neighbours of slot i.
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        &self.slots[self.start[i]..self.start[i + 1]]
+        &self.slots[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
     /// Calls `f(j, x_ij, r_ij^2)` for each listed neighbour j of slot i (at `xi`; positions
@@ -79,7 +80,11 @@ impl NeighborLists {
     /// row, then fills it, strip by strip in parallel (a strip's rows are its own); the result
     /// does not depend on the thread count. Reuses the buffers: once they have held lists of
     /// this size, a build allocates nothing (the pairs' buffer keeps an eighth spare).
-    pub fn build<T: Real>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
+    /// Returns false, and leaves the lists empty, where they would hold `u32::MAX` pairs
+    /// or more (about 300 million points at the usual 13 pairs each): the caller
+    /// searches the cells instead, with the same results.
+    #[must_use]
+    pub fn build<T: Real>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) -> bool {
         if grid.is_periodic() {
             self.build_impl::<T, true>(grid, x, radius)
         } else {
@@ -87,16 +92,23 @@ impl NeighborLists {
         }
     }
 
-    fn build_impl<T: Real, const P: bool>(&mut self, grid: &CellGrid<T>, x: &[T::V], radius: T) {
+    fn build_impl<T: Real, const P: bool>(
+        &mut self,
+        grid: &CellGrid<T>,
+        x: &[T::V],
+        radius: T,
+    ) -> bool {
         debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
-        self.fill(grid, &UpperRows::<T, P> { grid, x, r2 });
+        self.fill(grid, &UpperRows::<T, P> { grid, x, r2 })
     }
 
     /// Builds, for each point of `grid` (positions `x`, the points it was built from), the
     /// points of another set (`other_x` in the grid `other`, cells at least `radius` wide)
     /// closer than `radius`, in the order a query of `other` visits them: a fluid particle's
-    /// wall neighbours. Buffers reused as in [`NeighborLists::build`].
+    /// wall neighbours. Buffers reused, and false returned where the pairs reach `u32::MAX`, as
+    /// in [`NeighborLists::build`].
+    #[must_use]
     pub fn build_across<T: Real>(
         &mut self,
         grid: &CellGrid<T>,
@@ -104,7 +116,7 @@ impl NeighborLists {
         other: &CellGrid<T>,
         other_x: &[T::V],
         radius: T,
-    ) {
+    ) -> bool {
         debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
         self.fill(
@@ -115,12 +127,13 @@ impl NeighborLists {
                 other_x,
                 r2,
             },
-        );
+        )
     }
 
     /// Counts each point's row (`row.each(i, cell, emit)` emits its entries), then fills the
-    /// rows, strip by strip of `grid` in parallel.
-    fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row) {
+    /// rows, strip by strip of `grid` in parallel. False, with the lists empty, where the
+    /// rows hold `u32::MAX` entries or more.
+    fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row) -> bool {
         let n = grid.len();
         self.start.resize(n + 1, 0);
         self.start[0] = 0;
@@ -135,17 +148,24 @@ impl NeighborLists {
             &|strip, counts| {
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
-                        let mut c = 0usize;
-                        row.each(i, (cx, cy), |_| c += 1);
+                        let mut c = 0u32;
+                        row.each(i, (cx, cy), |_| c = c.saturating_add(1));
                         counts[i - strip.start] = c;
                     }
                 })
             },
         );
         for i in 0..n {
-            self.start[i + 1] += self.start[i];
+            // a row's count saturates at u32::MAX: that, or a sum past it, is too many
+            let sum = self.start[i + 1].checked_add(self.start[i]);
+            let Some(s) = sum.filter(|&s| s < u32::MAX) else {
+                self.start.clear();
+                self.slots.clear();
+                return false;
+            };
+            self.start[i + 1] = s;
         }
-        let total = self.start[n];
+        let total = self.start[n] as usize;
         if total > self.slots.capacity() {
             self.slots
                 .reserve_exact(total + total / 8 - self.slots.len());
@@ -156,13 +176,13 @@ impl NeighborLists {
             grid.strips(),
             &mut self.slots[..],
             0,
-            &|slot| start[slot],
+            &|slot| start[slot] as usize,
             serial,
             &|strip, out| {
-                let base = start[strip.start];
+                let base = start[strip.start] as usize;
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
-                        let mut k = start[i] - base;
+                        let mut k = start[i] as usize - base;
                         row.each(i, (cx, cy), |j| {
                             out[k] = j;
                             k += 1;
@@ -171,6 +191,7 @@ impl NeighborLists {
                 })
             },
         );
+        true
     }
 }
 

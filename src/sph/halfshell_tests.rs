@@ -189,7 +189,10 @@ fn density_and_forces_equal_direct_sums() {
         let reach = 2.0 * H * (1.0 + skin);
         let mut b = blob_in(40, 37, period, outlier, 17 + c as u64, reach);
         let mut lists = NeighborLists::default();
-        lists.build(&b.grid, &b.x, reach);
+        assert!(
+            lists.build(&b.grid, &b.x, reach),
+            "lists fit their u32 starts"
+        );
         if skin > 0.0 {
             displace(&mut b, 0.49 * skin * 2.0 * H, 99 + c as u64);
         }
