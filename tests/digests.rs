@@ -36,7 +36,12 @@
 //! began to cut the skin (cells of a slightly different width sort some particles otherwise),
 //! and the three f64 adaptive runs (which end on `step_until`) when an adaptive step began to
 //! reach a stretch's end in equal steps instead of full steps and a remainder (timestep::split;
-//! their f32 twins took the same steps either way).
+//! their f32 twins took the same steps either way), and the delta_sph runs and the seed's
+//! viscous form when the force pass's diffusion and seed-form terms began to share the pair's
+//! one division, 1 / (r (r^2 + 0.01 h^2) rho_i rho_j), instead of dividing by r, by
+//! r^2 + 0.01 h^2 and by each density apart (round-off: after 0.5 s of SPlisHSPlasH's dam
+//! break at 2,500 particles the positions moved by at most 3e-12 dx with delta-SPH and
+//! 1.6e-11 dx with the seed's form).
 //! They are not a statement that the results are right (the
 //! physics tests do that); they hold the restructuring, and any later change that is meant to
 //! be bitwise neutral, to "no change". A change of results that is intended updates the table
@@ -305,31 +310,31 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     (
         "delta_sph/cubic_spline/summation",
         "f64",
-        0x1315db5351c5421b,
+        0x8759e4ad9191a02e,
     ),
     (
         "delta_sph/cubic_spline/summation",
         "f32",
-        0x7e2a596cf2482d58,
+        0xe0a7978c59a24bbc,
     ),
-    ("delta_sph/cubic_spline/adami", "f64", 0x36115b7efe257ae2),
+    ("delta_sph/cubic_spline/adami", "f64", 0x7d48e8fd9df44169),
     ("delta_sph/cubic_spline/adami", "f32", 0x84752cc938fc7157),
     ("delta_sph/wendland_c2/summation", "f64", 0x41822611441f36d5),
     ("delta_sph/wendland_c2/summation", "f32", 0x4fc94244a77ac880),
-    ("delta_sph/wendland_c2/adami", "f64", 0x82ca1c1a4afb1718),
+    ("delta_sph/wendland_c2/adami", "f64", 0xeea289fdd17320eb),
     ("delta_sph/wendland_c2/adami", "f32", 0x38526de551451a8e),
     (
         "delta_sph/quintic_spline/summation",
         "f64",
-        0x4747d3b8ef23ae7f,
+        0x78506858a823f508,
     ),
     (
         "delta_sph/quintic_spline/summation",
         "f32",
-        0x04ed977cb02bed96,
+        0xd4c4cb595daf6261,
     ),
-    ("delta_sph/quintic_spline/adami", "f64", 0xd6aede772d87af79),
-    ("delta_sph/quintic_spline/adami", "f32", 0xde6f4e6065b9e706),
+    ("delta_sph/quintic_spline/adami", "f64", 0xc5ce772cffa6d776),
+    ("delta_sph/quintic_spline/adami", "f32", 0x7f6a4fb8c523f1cd),
     ("dfsph/cubic_spline/summation", "f64", 0x326f5f777df1f9e7),
     ("dfsph/cubic_spline/summation", "f32", 0x7d1f055d4fb175f4),
     ("dfsph/cubic_spline/adami", "f64", 0x39b35bf699cb5381),
@@ -344,23 +349,23 @@ const EXPECTED: &[(&str, &str, u64)] = &[
     ("dfsph/quintic_spline/adami", "f32", 0x7e71015e31e56c74),
     ("wcsph/adaptive", "f64", 0xa4ef96f620cde279),
     ("wcsph/adaptive", "f32", 0x7cb4aa8dbe11912a),
-    ("delta_sph/adaptive", "f64", 0x60cd92e5671e8b6d),
-    ("delta_sph/adaptive", "f32", 0x0cc12e5090937e55),
+    ("delta_sph/adaptive", "f64", 0x21846974f72104ce),
+    ("delta_sph/adaptive", "f32", 0x663160332958dd70),
     ("dfsph/adaptive", "f64", 0x2e6a4d4e2ad4b84c),
     ("dfsph/adaptive", "f32", 0xff5b380ea53db497),
     ("wcsph/periodic-shifting", "f64", 0x4eaf62e676e8e9c3),
     ("wcsph/periodic-shifting", "f32", 0xc5aed03641ef1623),
-    ("delta_sph/periodic-shifting", "f64", 0x38b9eb8f382a57f8),
-    ("delta_sph/periodic-shifting", "f32", 0x51539703796ec245),
+    ("delta_sph/periodic-shifting", "f64", 0x970b6407528e16e0),
+    ("delta_sph/periodic-shifting", "f32", 0x1cb4b6b3b922ecb1),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f64",
-        0x95b780c5cbcd4a90,
+        0xe0a18e28f09538a2,
     ),
     (
         "wcsph/moving-walls-seed-viscosity",
         "f32",
-        0x620ea3c6b6264680,
+        0x1c09b6c512d64a96,
     ),
     (
         "wcsph/free-slip-unclamped-background",

@@ -5,7 +5,9 @@
 //!
 //! Measured (docs/performance.md): one fused pass loads a pair's distance, kernel derivative
 //! and densities once, not three times; and the pressure term reads p / rho^2, stored by the
-//! equation of state, so a pair costs one division instead of three.
+//! equation of state, so a pair costs one division instead of three. The viscous and
+//! diffusion terms divide by densities inside that one division too (see `pair_terms`): no
+//! fluid pair divides by a density on its own.
 
 use super::continuity::Diffusion;
 use crate::kernel::{Kernel, SmoothingKernel};
@@ -241,11 +243,14 @@ fn forces_impl<
 ) {
     // a pair (i, j), evaluated once for both sides: the pressure and the symmetric viscous
     // terms are antisymmetric (j gets minus i's), the continuity term symmetric; the seed's
-    // viscous form and the diffusion divide by the other particle's density, once per side.
+    // viscous form and the diffusion weigh each side by the other particle's density.
     // For a wall neighbour only i's side is used (and compiled): its viscous term sees the
     // wall's no-slip velocity `v`, its continuity term the velocity it moves with, `v_real`.
-    // One square root, one kernel derivative, one division for the viscous and pressure
-    // terms. Coincident particles (r = 0) exert no force on each other.
+    // One square root, one kernel derivative and one division: the terms that divide by
+    // r^2 + 0.01 h^2 and by densities share the division by r (grad W = x_ij dW/dr / r) as
+    // one reciprocal, 1 / (r (r^2 + 0.01 h^2) D), D the densities they divide by (the pair's
+    // mean, their sum or their product), multiplied back where a term does not divide by
+    // all of it. Coincident particles (r = 0) exert no force on each other.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn pair_terms<
@@ -277,19 +282,36 @@ fn forces_impl<
         let r = r2.sqrt();
         let dw = kernel.dw_dr(r);
         let (rho_j, vij) = (j.rho, vi - j.v);
+        let g = r2 + c.eps;
+        // 1 / (r g rho_i rho_j) where no viscous term took the division (compile-time)
+        let diffusion_shares =
+            !(VISC == SYMMETRIC || VISC == SEED || VISC == ARTIFICIAL && PRESSURE);
+        let mut diffusion_inv = T::ZERO;
+        // 1 / (r g (rho_i + rho_j)) with the artificial viscosity
+        let mut artificial_inv = T::ZERO;
         let dw_r = if VISC == SYMMETRIC {
-            let d = T::from_f64(0.5) * (rho_i + rho_j) * (r2 + c.eps);
-            let inv = T::ONE / (r * d); // one division for both terms
+            let d = T::from_f64(0.5) * (rho_i + rho_j) * g;
+            let inv = T::ONE / (r * d);
             let fv = vij * (c.visc_scale * r2 * dw * inv);
             t.acc_i += fv;
             t.acc_j -= fv;
             dw * d * inv
         } else if VISC == SEED {
-            let dw_r = dw / r;
-            let q = c.visc_scale * r2 * dw_r / (r2 + c.eps);
-            t.acc_i += vij * (q / rho_j);
-            t.acc_j -= vij * (q / rho_i);
-            dw_r
+            // i's term divides by rho_j, j's by rho_i
+            let d = g * (rho_i * rho_j);
+            let inv = T::ONE / (r * d);
+            let q = c.visc_scale * r2 * dw * inv;
+            t.acc_i += vij * (q * rho_i);
+            t.acc_j -= vij * (q * rho_j);
+            dw * d * inv
+        } else if VISC == ARTIFICIAL && PRESSURE {
+            let d = g * (rho_i + rho_j);
+            artificial_inv = T::ONE / (r * d);
+            dw * d * artificial_inv
+        } else if DIFFUSE && CONT && diffusion_shares {
+            let d = g * (rho_i * rho_j);
+            diffusion_inv = T::ONE / (r * d);
+            dw * d * diffusion_inv
         } else {
             dw / r
         };
@@ -300,7 +322,7 @@ fn forces_impl<
                 // rho_ij) for approaching pairs, part of the pair's pressure term
                 let vx = vij.dot(xij);
                 if vx < T::ZERO {
-                    ps -= T::from_f64(2.0) * c.alpha_c_h * vx / ((r2 + c.eps) * (rho_i + rho_j));
+                    ps -= T::from_f64(2.0) * c.alpha_c_h * vx * r * artificial_inv;
                 }
             }
             if let Some((z, n)) = wall.filter(|_| IMPEDANCE) {
@@ -320,10 +342,15 @@ fn forces_impl<
             t.drho_i = div;
             t.drho_j = div;
             if DIFFUSE {
+                // i's term divides by rho_j, j's by rho_i; a division of its own only beside
+                // a viscous term (no solver's pass has both)
+                if !diffusion_shares {
+                    diffusion_inv = T::ONE / (r * g * (rho_i * rho_j));
+                }
                 let psi = rho_i - rho_j - c.diffusion.hydrostatic.dot(xij);
-                let q = c.diffusion.scale * psi * r2 * dw_r / (r2 + c.eps);
-                t.drho_i += q / rho_j;
-                t.drho_j -= q / rho_i;
+                let q = c.diffusion.scale * psi * r2 * dw * diffusion_inv;
+                t.drho_i += q * rho_i;
+                t.drho_j -= q * rho_j;
             }
         }
         t
