@@ -100,7 +100,7 @@ impl NeighborLists {
     ) -> bool {
         debug_assert_eq!(x.len(), grid.len());
         let r2 = radius * radius;
-        self.fill(grid, &UpperRows::<T, P> { grid, x, r2 })
+        self.fill(grid, &UpperRows::<T, P> { grid, x, r2 }, u32::MAX)
     }
 
     /// Builds, for each point of `grid` (positions `x`, the points it was built from), the
@@ -127,13 +127,14 @@ impl NeighborLists {
                 other_x,
                 r2,
             },
+            u32::MAX,
         )
     }
 
     /// Counts each point's row (`row.each(i, cell, emit)` emits its entries), then fills the
     /// rows, strip by strip of `grid` in parallel. False, with the lists empty, where the
-    /// rows hold `u32::MAX` entries or more.
-    fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row) -> bool {
+    /// rows hold `limit` entries or more (`u32::MAX`; less in the tests).
+    fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row, limit: u32) -> bool {
         let n = grid.len();
         self.start.resize(n + 1, 0);
         self.start[0] = 0;
@@ -158,7 +159,7 @@ impl NeighborLists {
         for i in 0..n {
             // a row's count saturates at u32::MAX: that, or a sum past it, is too many
             let sum = self.start[i + 1].checked_add(self.start[i]);
-            let Some(s) = sum.filter(|&s| s < u32::MAX) else {
+            let Some(s) = sum.filter(|&s| s < limit) else {
                 self.start.clear();
                 self.slots.clear();
                 return false;
@@ -275,5 +276,50 @@ fn by_strips<X: Send>(
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lists_past_their_limit_are_refused_and_left_empty() {
+        // 30 x 30 points half the radius apart, in the grid's slot order as a world keeps them
+        let raw: Vec<glam::DVec2> = (0..900)
+            .map(|k| glam::DVec2::new((k % 30) as f64 * 0.5, (k / 30) as f64 * 0.5))
+            .collect();
+        let mut grid = CellGrid::<f64>::new(1.0);
+        grid.build(&raw, &(0..900).collect::<Vec<_>>());
+        let mut pts = Vec::new();
+        grid.permute(&raw, &mut pts);
+        let rows = UpperRows::<f64, false> {
+            grid: &grid,
+            x: &pts,
+            r2: 1.0,
+        };
+        let mut lists = NeighborLists::default();
+        assert!(lists.fill(&grid, &rows, u32::MAX));
+        let pairs = lists.pairs() as u32;
+        assert!(pairs > 900, "{pairs} pairs");
+        // every listed pair is within the radius
+        for i in 0..lists.len() {
+            for &j in lists.of(i) {
+                assert!(j as usize != i && (pts[i] - pts[j as usize]).length_squared() < 1.0);
+            }
+        }
+        // one entry short of room: refused, and nothing left to read
+        assert!(!lists.fill(&grid, &rows, pairs));
+        assert!(lists.is_empty() && lists.pairs() == 0);
+        // exactly room for them (the limit is one past the total): built again, the same
+        let again = {
+            let mut l = NeighborLists::default();
+            assert!(l.fill(&grid, &rows, pairs + 1));
+            l
+        };
+        assert_eq!(again.pairs() as u32, pairs);
+        assert!(lists.fill(&grid, &rows, u32::MAX));
+        assert_eq!(lists.start, again.start);
+        assert_eq!(lists.slots, again.slots);
     }
 }
