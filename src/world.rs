@@ -68,14 +68,15 @@ pub struct World<T: Real, K: Kernel = CubicSpline> {
     /// Periodic axes: (lower edge, period), in local coordinates.
     periods: [Option<(f64, f64)>; 2],
     fluid: Fluid<T>,
-    /// Fluid accelerations of the step in progress.
+    /// Fluid accelerations of the step in progress (rewritten by every force pass; between the
+    /// integration and the next force pass, the new positions and then the old ones).
     acc: Vec<T::V>,
     /// Bit t set for each rayon worker t that computed part of the last force pass.
     force_threads: ThreadMask,
-    /// The next positions and velocities (the re-sorted ones, then the integrated ones), until
-    /// a swap makes them current.
-    next_x: Vec<T::V>,
-    next_v: Vec<T::V>,
+    /// Scratch of one vector a particle: a re-sorted array, then the integrated velocities,
+    /// until a swap makes it current. (The integrated positions go over the spent
+    /// accelerations in `acc`, which then hold the positions before the step.)
+    next: Vec<T::V>,
     /// Concentration gradients for particle shifting (empty when off).
     shift: Vec<T::V>,
     /// Surface normals for the surface tension (empty when off).
@@ -262,8 +263,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             fluid: Fluid::default(),
             acc: Vec::new(),
             force_threads: ThreadMask::default(),
-            next_x: Vec::new(),
-            next_v: Vec::new(),
+            next: Vec::new(),
             shift: Vec::new(),
             normals: Vec::new(),
             verlet: Verlet {
@@ -980,8 +980,8 @@ impl<T: Real, K: Kernel> World<T, K> {
 
     /// The emitters' buffer rows moved over the step at their emitter's velocity, whatever
     /// force they felt: from where they were before the step (the integration's previous
-    /// positions, still in `next_x`), with that velocity; rows one depth past the line are let
-    /// go as free fluid.
+    /// positions, left in `acc` by the commit), with that velocity; rows one depth past the
+    /// line are let go as free fluid.
     fn hold_buffers(&mut self) {
         let dt = self.dt_now;
         let mut held: Vec<(Range<usize>, T::V)> = Vec::new();
@@ -1001,7 +1001,7 @@ impl<T: Real, K: Kernel> World<T, K> {
                 continue;
             }
             if let Some((_, v)) = held.iter().find(|(r, _)| r.contains(&rank)) {
-                f.x[slot] = self.next_x[slot] + *v * dt;
+                f.x[slot] = self.acc[slot] + *v * dt;
                 f.v[slot] = *v;
             }
         }
@@ -1188,14 +1188,14 @@ impl<T: Real, K: Kernel> World<T, K> {
             &f.x
         };
         self.grid.build(x, &f.id);
-        self.grid.permute(&f.x, &mut self.next_x);
-        std::mem::swap(&mut f.x, &mut self.next_x);
+        self.grid.permute(&f.x, &mut self.next);
+        std::mem::swap(&mut f.x, &mut self.next);
         if from_build {
-            self.grid.permute(&self.verlet.x_build, &mut self.next_x);
-            std::mem::swap(&mut self.verlet.x_build, &mut self.next_x);
+            self.grid.permute(&self.verlet.x_build, &mut self.next);
+            std::mem::swap(&mut self.verlet.x_build, &mut self.next);
         }
-        self.grid.permute(&f.v, &mut self.next_v);
-        std::mem::swap(&mut f.v, &mut self.next_v);
+        self.grid.permute(&f.v, &mut self.next);
+        std::mem::swap(&mut f.v, &mut self.next);
         self.grid.permute_ids(&mut f.id);
         self.method.get::<K>().follow_sort(&self.grid, f);
     }
@@ -1309,8 +1309,7 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// when every new position, velocity and solver value is valid and inside the domain.
     pub fn integrate(&mut self) -> Result<(), SphError> {
         let n = self.fluid.len();
-        self.next_x.resize(n, T::V::ZERO);
-        self.next_v.resize(n, T::V::ZERO);
+        self.next.resize(n, T::V::ZERO);
         // the domain bounds the fluid along the non-periodic axes only (where it is open,
         // the fluid leaving it is removed at the end of the step)
         let domain = self
@@ -1340,9 +1339,8 @@ impl<T: Real, K: Kernel> World<T, K> {
             domain,
             &self.periods,
             shifting(shift_scale, &self.shift),
-            &self.acc,
-            &mut self.next_v,
-            &mut self.next_x,
+            &mut self.acc,
+            &mut self.next,
         );
         if let Some((particle, fault)) = fault {
             return Err(self.divergence(
@@ -1354,18 +1352,20 @@ impl<T: Real, K: Kernel> World<T, K> {
                 },
             ));
         }
-        let next_v = std::mem::take(&mut self.next_v);
+        let next_v = std::mem::take(&mut self.next);
         let shift = std::mem::take(&mut self.shift);
         let bad = self.with_method(|m, ph| m.advance(ph, shifting(shift_scale, &shift), &next_v));
-        self.next_v = next_v;
+        self.next = next_v;
         self.shift = shift;
         if let Some(particle) = bad {
             return Err(self.divergence(particle, "got a non-positive or non-finite density"));
         }
         // commit
+        // commit: the new positions from acc, which keeps the old ones until the next force
+        // pass (the emitters' buffer rows move from them)
         let f = &mut self.fluid;
-        std::mem::swap(&mut f.x, &mut self.next_x);
-        std::mem::swap(&mut f.v, &mut self.next_v);
+        std::mem::swap(&mut f.x, &mut self.acc);
+        std::mem::swap(&mut f.v, &mut self.next);
         self.method.get::<K>().commit(f);
         self.steps += 1;
         self.advance_clock(self.dt_now);
