@@ -65,7 +65,7 @@ use crate::neighbors::{
     for_each_neighbor_any, for_each_strip_point, for_each_upper_neighbor, Add, CellGrid, Colour,
     NeighborLists, Sum,
 };
-use crate::par::Chunked;
+use crate::par::{Chunked, SERIAL_LEN};
 use crate::params::{Params, WallModel};
 use crate::particles::{to_insertion_order, Fluid, WallView, MIN_LEN};
 use crate::real::{Real, Vector};
@@ -391,7 +391,11 @@ impl<G: Copy + Default + Send + Sync> PairList<G> {
                 });
             }
         };
-        if n > 0 {
+        if n < SERIAL_LEN {
+            // a small world's lists in one go on this thread (the same arrays: each particle
+            // writes its own range), as every other loop below SERIAL_LEN
+            fill(0..n, &mut self.index, &mut self.data);
+        } else {
             let blocks = 0..n.div_ceil(MIN_LEN);
             fill_blocks(
                 &self.start,
