@@ -76,7 +76,9 @@ pub struct Phase<'a, T: Real, K: Kernel> {
     pub walls: &'a mut Walls<T>,
     /// The fluid's Verlet neighbour lists, built with the grid (with `params.neighbor_lists`).
     pub lists: Option<&'a NeighborLists>,
-    /// Fluid accelerations of the step in progress.
+    /// Fluid accelerations of the step in progress, from the force pass until the
+    /// integration, which writes the new positions over them (so in [`Method::advance`] it
+    /// holds those, not accelerations).
     pub acc: &'a mut Vec<T::V>,
     /// Surface normals (scratch of the surface tension, when on).
     pub normals: &'a mut Vec<T::V>,
@@ -284,9 +286,10 @@ pub trait Method<T: Real, K: Kernel>: Send + Sync {
         let _ = ph;
     }
 
-    /// Integrates the method's own state over the step (v_new: the new velocities), into
-    /// scratch that [`Method::commit`] makes current; returns the smallest insertion index of
-    /// a particle whose new state is invalid.
+    /// Integrates the method's own state over the step (v_new: the new velocities; `ph.acc`
+    /// now holds the new positions, `ph.fluid` still the old state), into scratch that
+    /// [`Method::commit`] makes current; returns the smallest insertion index of a particle
+    /// whose new state is invalid.
     fn advance(
         &mut self,
         ph: &mut Phase<'_, T, K>,
