@@ -2,7 +2,9 @@
 //! wcsph, delta_sph and dfsph with its adaptive dt, each with the default Verlet neighbour lists
 //! and without them (`_cells`), f32 and f64, 10k, 100k and 1M fluid particles, 2 threads); and for WCSPH each phase of a step, the phases in sequence (`step`:
 //! WCSPH's phases called one by one), and the bare neighbour pass (sum W over the fluid pairs in
-//! half shells, nothing else: the floor a step is measured against), on a dam break of about
+//! half shells, nothing else: the floor a step is measured against), the neighbour lists'
+//! build alone (`lists`: what a step adds once some particle has moved half the skin), on a
+//! dam break of about
 //! 10k, 100k, 1M and 4M fluid particles, f32 and f64, 1 and 2 threads.
 //!
 //!     cargo bench                              # everything (about 15 minutes on 2 cores)
@@ -64,6 +66,9 @@ fn bench_precision<T: Real>(c: &mut Criterion) {
             let mut out = Vec::new();
             group.bench_function(BenchmarkId::new("gather", &id), |b| {
                 b.iter(|| pool.install(|| run.world.gather_pass(&mut out)))
+            });
+            group.bench_function(BenchmarkId::new("lists", &id), |b| {
+                b.iter(|| pool.install(|| run.world.rebuild_lists_pass()))
             });
             let cells = Params {
                 neighbor_lists: false,

@@ -1205,6 +1205,14 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Lists too large for their `u32` row starts are not built: the passes then search the
     /// cells, with the same results, and the next step tries again.
     fn build_lists(&mut self) {
+        self.verlet.built = self.list_pairs();
+        self.verlet.restored = false;
+        self.verlet.builds += 1;
+    }
+
+    /// [`World::build_lists`]'s two builds, from the build positions and the grid built from
+    /// them; whether the fluid's lists were built.
+    fn list_pairs(&mut self) -> bool {
         let radius = T::from_f64(self.verlet.reach);
         let built = self
             .verlet
@@ -1212,9 +1220,7 @@ impl<T: Real, K: Kernel> World<T, K> {
             .build(&self.grid, &self.verlet.x_build, radius);
         self.walls
             .build_fluid_lists(&self.grid, &self.verlet.x_build, radius);
-        self.verlet.built = built;
-        self.verlet.restored = false;
-        self.verlet.builds += 1;
+        built
     }
 
     /// How many times the neighbour lists were built (0 without them).
@@ -1450,6 +1456,17 @@ impl<T: Real, K: Kernel> World<T, K> {
             out,
             None,
         );
+    }
+
+    /// Builds the neighbour lists again (the fluid's pairs and the walls') from the positions
+    /// of their last build: the same lists, so the state is unchanged. For benchmarks of the
+    /// build, which a step runs only once some particle has moved half the skin. Does nothing
+    /// without built lists.
+    pub fn rebuild_lists_pass(&mut self) {
+        if self.params.neighbor_lists && self.verlet.built {
+            let built = self.list_pairs();
+            debug_assert!(built);
+        }
     }
 
     // ----------------------------------------------------------------- checks and reports

@@ -8,7 +8,7 @@
 //! their slots, and the passes test the current distance of each listed pair.
 
 use super::grid::{CellGrid, Strip};
-use super::query::for_each_neighbor_any;
+use super::query::{count_within, for_each_neighbor_any, scan};
 use super::strips::SERIAL_LEN;
 use crate::real::{Real, Vector};
 
@@ -149,9 +149,7 @@ impl NeighborLists {
             &|strip, counts| {
                 grid.for_each_cell(strip.rows, |cx, cy, slots| {
                     for i in slots {
-                        let mut c = 0u32;
-                        row.each(i, (cx, cy), |_| c = c.saturating_add(1));
-                        counts[i - strip.start] = c;
+                        counts[i - strip.start] = row.count(i, (cx, cy));
                     }
                 })
             },
@@ -202,6 +200,14 @@ impl NeighborLists {
 trait Row: Sync {
     /// Calls `emit(j)` for each entry of point i's row (in cell `cell`), in order.
     fn each(&self, i: usize, cell: (usize, usize), emit: impl FnMut(u32));
+
+    /// The number of entries of point i's row (saturating at `u32::MAX`).
+    #[inline(always)]
+    fn count(&self, i: usize, cell: (usize, usize)) -> u32 {
+        let mut c = 0u32;
+        self.each(i, cell, |_| c = c.saturating_add(1));
+        c
+    }
 }
 
 /// A point's upper half shell within the lists' radius (squared: `r2`), coincident points
@@ -218,12 +224,19 @@ impl<T: Real, const P: bool> Row for UpperRows<'_, T, P> {
         let (x, r2) = (self.x, self.r2);
         self.grid
             .for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
-                for (k, &xj) in x[s..e].iter().enumerate() {
-                    if (image - xj).length_squared() < r2 {
-                        emit((s + k) as u32);
-                    }
-                }
+                scan::<T>(&x[s..e], image, r2, |k| emit((s + k) as u32))
             });
+    }
+
+    #[inline(always)]
+    fn count(&self, i: usize, cell: (usize, usize)) -> u32 {
+        let (x, r2) = (self.x, self.r2);
+        let mut c = 0u32;
+        self.grid
+            .for_each_upper_range::<P>(x[i], cell, i, |s, e, image| {
+                c = c.saturating_add(count_within(&x[s..e], image, r2))
+            });
+        c
     }
 }
 
