@@ -68,7 +68,7 @@ fn bench_precision<T: Real>(c: &mut Criterion) {
                 b.iter(|| pool.install(|| run.world.gather_pass(&mut out)))
             });
             group.bench_function(BenchmarkId::new("lists", &id), |b| {
-                b.iter(|| pool.install(|| run.world.rebuild_lists_pass()))
+                b.iter(|| assert!(pool.install(|| run.world.rebuild_lists_pass())))
             });
             let cells = Params {
                 neighbor_lists: false,

@@ -249,17 +249,22 @@ fn density_clusters<T: Real>(cl: &Clusters<T>, h: f64, mass: T, rho: &mut [T]) {
     }
 }
 
+/// # Safety
+/// The CPU must have AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn density_clusters_avx<T: Real>(cl: &Clusters<T>, h: f64, mass: T, rho: &mut [T]) {
+unsafe fn density_clusters_avx<T: Real>(cl: &Clusters<T>, h: f64, mass: T, rho: &mut [T]) {
     density_clusters(cl, h, mass, rho)
 }
 
 /// [`density_clusters`] for f64 in AVX intrinsics (the same operations in the same order,
 /// lane by lane).
+///
+/// # Safety
+/// The CPU must have AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn density_clusters_avx_f64(cl: &Clusters<f64>, h: f64, mass: f64, rho: &mut [f64]) {
+unsafe fn density_clusters_avx_f64(cl: &Clusters<f64>, h: f64, mass: f64, rho: &mut [f64]) {
     use std::arch::x86_64::*;
     let sigma = CubicSpline::NORM_2D / (h * h);
     let w0 = sigma * (0.25 * 8.0 - 1.0);
@@ -278,13 +283,13 @@ fn density_clusters_avx_f64(cl: &Clusters<f64>, h: f64, mass: f64, rho: &mut [f6
     // within a cluster, lane a against lane b only for a < b
     let lower: [__m256d; L] = std::array::from_fn(|b| {
         let m: [f64; L] = std::array::from_fn(|a| if a < b { f64::from_bits(!0) } else { 0.0 });
-        unsafe { _mm256_loadu_pd(m.as_ptr()) } // SAFETY: 4 f64
+        _mm256_loadu_pd(m.as_ptr()) // 4 f64
     });
     let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
     for c in 0..cl.x.len() {
-        // SAFETY (each load and store): arrays of 4 f64
-        let xi = unsafe { _mm256_loadu_pd(cl.x[c].as_ptr()) };
-        let yi = unsafe { _mm256_loadu_pd(cl.y[c].as_ptr()) };
+        // each load and store: arrays of 4 f64
+        let xi = _mm256_loadu_pd(cl.x[c].as_ptr());
+        let yi = _mm256_loadu_pd(cl.y[c].as_ptr());
         let mut acc = zero;
         for &j in &cl.pairs[cl.start[c] as usize..cl.start[c + 1] as usize] {
             let j = j as usize;
@@ -304,12 +309,12 @@ fn density_clusters_avx_f64(cl: &Clusters<f64>, h: f64, mass: f64, rho: &mut [f6
                 let w = _mm256_and_pd(m, v);
                 acc = _mm256_add_pd(acc, w);
                 let mut l = [0.0; L];
-                unsafe { _mm256_storeu_pd(l.as_mut_ptr(), w) };
+                _mm256_storeu_pd(l.as_mut_ptr(), w);
                 rho[sj[b] as usize] += (l[0] + l[1]) + (l[2] + l[3]);
             }
         }
         let mut l = [0.0; L];
-        unsafe { _mm256_storeu_pd(l.as_mut_ptr(), acc) };
+        _mm256_storeu_pd(l.as_mut_ptr(), acc);
         for a in 0..L {
             rho[cl.slot[c][a] as usize] += l[a] + w0;
         }
@@ -321,9 +326,12 @@ fn density_clusters_avx_f64(cl: &Clusters<f64>, h: f64, mass: f64, rho: &mut [f6
 
 /// The f32 cluster pass in AVX's 8 lanes: the 4 i lanes twice, against two j lanes at a
 /// time (lanes 0-3 j lane b, lanes 4-7 j lane b + 1).
+///
+/// # Safety
+/// The CPU must have AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn density_clusters_avx_f32(cl: &Clusters<f32>, h: f32, rho: &mut [f32]) {
+unsafe fn density_clusters_avx_f32(cl: &Clusters<f32>, h: f32, mass: f32, rho: &mut [f32]) {
     use std::arch::x86_64::*;
     let sigma = (CubicSpline::NORM_2D / (h as f64 * h as f64)) as f32;
     let w0 = sigma * (0.25 * 8.0 - 1.0);
@@ -350,7 +358,7 @@ fn density_clusters_avx_f32(cl: &Clusters<f32>, h: f32, rho: &mut [f32]) {
                 0.0
             }
         });
-        unsafe { _mm256_loadu_ps(m.as_ptr()) } // SAFETY: 8 f32
+        _mm256_loadu_ps(m.as_ptr()) // 8 f32
     });
     let all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
     for c in 0..cl.x.len() {
@@ -397,16 +405,19 @@ fn density_clusters_avx_f32(cl: &Clusters<f32>, h: f32, rho: &mut [f32]) {
                 let w = _mm256_and_ps(m, v);
                 acc = _mm256_add_ps(acc, w);
                 let mut l = [0.0f32; 8];
-                unsafe { _mm256_storeu_ps(l.as_mut_ptr(), w) }; // SAFETY: 8 f32
+                _mm256_storeu_ps(l.as_mut_ptr(), w); // 8 f32
                 rho[sj[b] as usize] += (l[0] + l[1]) + (l[2] + l[3]);
                 rho[sj[b + 1] as usize] += (l[4] + l[5]) + (l[6] + l[7]);
             }
         }
         let mut l = [0.0f32; 8];
-        unsafe { _mm256_storeu_ps(l.as_mut_ptr(), acc) }; // SAFETY: 8 f32
+        _mm256_storeu_ps(l.as_mut_ptr(), acc); // 8 f32
         for a in 0..L {
             rho[cl.slot[c][a] as usize] += (l[a] + l[a + 4]) + w0;
         }
+    }
+    for r in rho.iter_mut() {
+        *r *= mass;
     }
 }
 
@@ -504,7 +515,7 @@ fn run<T: Real>(n: usize, reps: usize) {
                 .map(|_| {
                     let t = Instant::now();
                     // SAFETY: the CPU has AVX (checked above)
-                    unsafe { density_clusters_avx_f32(&cl32, h as f32, &mut r32) };
+                    unsafe { density_clusters_avx_f32(&cl32, h as f32, 1.0, &mut r32) };
                     t.elapsed().as_secs_f64()
                 })
                 .collect(),

@@ -644,6 +644,11 @@ impl<T: Real> Walls<T> {
             .build_across(fluid, x, &self.grid, &self.x, radius);
     }
 
+    /// Whether the fluid's wall lists are kept (built and still valid).
+    pub fn has_fluid_lists(&self) -> bool {
+        self.fluid_lists_valid
+    }
+
     /// Forgets the fluid's wall lists (the fluid was re-sorted without them).
     pub fn drop_fluid_lists(&mut self) {
         self.fluid_lists_valid = false;

@@ -1205,21 +1205,24 @@ impl<T: Real, K: Kernel> World<T, K> {
     /// Lists too large for their `u32` row starts are not built: the passes then search the
     /// cells, with the same results, and the next step tries again.
     fn build_lists(&mut self) {
-        self.verlet.built = self.list_pairs();
+        self.verlet.built = self.list_pairs(true);
         self.verlet.restored = false;
         self.verlet.builds += 1;
     }
 
-    /// [`World::build_lists`]'s two builds, from the build positions and the grid built from
-    /// them; whether the fluid's lists were built.
-    fn list_pairs(&mut self) -> bool {
+    /// [`World::build_lists`]'s builds, from the build positions and the grid built from them:
+    /// the fluid's lists, and with `walls` the walls' lists of the fluid; whether the fluid's
+    /// lists were built.
+    fn list_pairs(&mut self, walls: bool) -> bool {
         let radius = T::from_f64(self.verlet.reach);
         let built = self
             .verlet
             .lists
             .build(&self.grid, &self.verlet.x_build, radius);
-        self.walls
-            .build_fluid_lists(&self.grid, &self.verlet.x_build, radius);
+        if walls {
+            self.walls
+                .build_fluid_lists(&self.grid, &self.verlet.x_build, radius);
+        }
         built
     }
 
@@ -1458,15 +1461,18 @@ impl<T: Real, K: Kernel> World<T, K> {
         );
     }
 
-    /// Builds the neighbour lists again (the fluid's pairs and the walls') from the positions
-    /// of their last build: the same lists, so the state is unchanged. For benchmarks of the
-    /// build, which a step runs only once some particle has moved half the skin. Does nothing
-    /// without built lists.
-    pub fn rebuild_lists_pass(&mut self) {
-        if self.params.neighbor_lists && self.verlet.built {
-            let built = self.list_pairs();
-            debug_assert!(built);
+    /// Builds the neighbour lists again from the positions of their last build: the fluid's
+    /// pairs, and the walls' lists of the fluid where they are kept (moving walls drop theirs
+    /// when they are re-sorted, and the wall passes then search the cells until the next
+    /// build). The same lists, so the state is unchanged. For benchmarks of the build, which a
+    /// step runs only once some particle has moved half the skin. Returns false, doing
+    /// nothing, without built lists.
+    pub fn rebuild_lists_pass(&mut self) -> bool {
+        if !(self.params.neighbor_lists && self.verlet.built) {
+            return false;
         }
+        let walls = self.walls.has_fluid_lists();
+        self.list_pairs(walls)
     }
 
     // ----------------------------------------------------------------- checks and reports
@@ -2192,6 +2198,50 @@ mod tests {
             let what = format!("{solver:?} {wall_model:?} periodic {periodic}");
             assert!(run(true) == run(false), "{what}");
         }
+    }
+
+    #[test]
+    fn rebuilding_the_lists_for_a_benchmark_changes_nothing() {
+        // a world whose lists are rebuilt before every step (and whose walls' lists are
+        // dropped now and then, as moving walls drop them) steps bitwise as one left alone,
+        // with as many builds counted, and dropped wall lists stay dropped
+        let walls = box_walls([-1.0, -1.0], [17.0, 17.0], 0.5, 2).unwrap();
+        let params = Params {
+            gravity: [0.0, -9.8],
+            ..no_gravity()
+        };
+        let run = |rebuild: bool| {
+            let mut w = blob::<f64>(params.clone(), 30, 4);
+            w.add_boundary(&walls).unwrap();
+            for k in 0..40 {
+                w.update_neighbors();
+                if k % 10 == 5 {
+                    w.walls.drop_fluid_lists();
+                }
+                if rebuild {
+                    let had = w.walls.has_fluid_lists();
+                    assert!(w.rebuild_lists_pass());
+                    assert_eq!(w.walls.has_fluid_lists(), had, "step {k}");
+                }
+                w.step().unwrap();
+            }
+            let builds = w.neighbor_builds();
+            (w.positions(), w.velocities(), w.densities(), builds)
+        };
+        let (a, b) = (run(true), run(false));
+        assert!(a.3 > 1, "{} builds", a.3);
+        assert!(a == b);
+        // without lists there is nothing to rebuild
+        let mut cells = blob::<f64>(
+            Params {
+                neighbor_lists: false,
+                ..params
+            },
+            10,
+            1,
+        );
+        cells.step().unwrap();
+        assert!(!cells.rebuild_lists_pass());
     }
 
     #[test]

@@ -131,8 +131,8 @@ impl NeighborLists {
         )
     }
 
-    /// Counts each point's row (`row.each(i, cell, emit)` emits its entries), then fills the
-    /// rows, strip by strip of `grid` in parallel. False, with the lists empty, where the
+    /// Counts each point's row (`row.count(i, cell)`), then fills the rows with the entries
+    /// `row.each(i, cell, emit)` emits, strip by strip of `grid` in parallel. False, with the lists empty, where the
     /// rows hold `limit` entries or more (`u32::MAX`; less in the tests).
     fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row, limit: u32) -> bool {
         let n = grid.len();
@@ -201,7 +201,8 @@ trait Row: Sync {
     /// Calls `emit(j)` for each entry of point i's row (in cell `cell`), in order.
     fn each(&self, i: usize, cell: (usize, usize), emit: impl FnMut(u32));
 
-    /// The number of entries of point i's row (saturating at `u32::MAX`).
+    /// The number of entries of point i's row (saturating at `u32::MAX`): exactly as many as
+    /// `each` emits, which the fill relies on.
     #[inline(always)]
     fn count(&self, i: usize, cell: (usize, usize)) -> u32 {
         let mut c = 0u32;

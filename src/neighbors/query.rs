@@ -31,6 +31,7 @@ pub fn for_each_neighbor<T: Real, const PERIODIC: bool>(
 /// Width of the chunks [`scan`] tests at once (32 measured faster than 16 and 64 in the
 /// neighbour lists' build: docs/performance.md).
 const CHUNK: usize = 32;
+const _: () = assert!(CHUNK <= 32, "a chunk's mask is a u32");
 
 /// The mask of the points of `chunk` (at most 32) strictly closer to `p` than
 /// sqrt(`radius_sq`), bit b for point b, every test made without a branch.
@@ -46,8 +47,9 @@ fn mask<T: Real>(chunk: &[T::V], p: T::V, radius_sq: T) -> u32 {
 /// without branches, into a bit mask whose set bits are then visited. In a disordered flow
 /// about a third of a row's candidates are neighbours, in no pattern a branch predictor
 /// learns, and a branch per candidate was mispredicted often: the neighbour lists' build
-/// measured 2.2-2.4x faster this way, 1.4x slower on a perfect lattice, whose pattern repeats
-/// (docs/performance.md). A pass that does real work per neighbour measured no faster.
+/// measured 2.1-2.4x faster this way in f64 and 3.1x in f32, 1.4-1.5x slower on a perfect
+/// lattice, whose pattern repeats (docs/performance.md). The passes' cell searches, which do
+/// real work per neighbour, measured slower this way and keep their branch.
 #[inline(always)]
 pub(super) fn scan<T: Real>(x: &[T::V], p: T::V, radius_sq: T, mut f: impl FnMut(usize)) {
     for (c, chunk) in x.chunks(CHUNK).enumerate() {
