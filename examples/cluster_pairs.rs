@@ -39,16 +39,43 @@ struct Clusters<T: Real> {
     pairs: Vec<u32>,
 }
 
+impl<T: Real> Clusters<T> {
+    /// No clusters yet.
+    fn new() -> Self {
+        Clusters {
+            x: Vec::new(),
+            y: Vec::new(),
+            slot: Vec::new(),
+            start: vec![0],
+            pairs: Vec::new(),
+        }
+    }
+
+    /// Adds the cluster of slots `chunk` (at most L; the lanes beyond it far away, their slot
+    /// the sink `x.len()`) and returns its bounding box (x lo, x hi, y lo, y hi).
+    fn push(&mut self, chunk: &[usize], x: &[T::V]) -> [T; 4] {
+        let far = T::from_f64(1e15);
+        let (mut px, mut py, mut sl) = ([far; L], [far; L], [x.len() as u32; L]);
+        let mut b = [far, -far, far, -far];
+        for (a, &i) in chunk.iter().enumerate() {
+            let (u, v) = (x[i].x(), x[i].y());
+            (px[a], py[a], sl[a]) = (u, v, i as u32);
+            b = [
+                -((-b[0]).max_fast(-u)),
+                b[1].max_fast(u),
+                -((-b[2]).max_fast(-v)),
+                b[3].max_fast(v),
+            ];
+        }
+        self.x.push(px);
+        self.y.push(py);
+        self.slot.push(sl);
+        b
+    }
+}
+
 fn clusters<T: Real>(grid: &CellGrid<T>, x: &[T::V], reach: T) -> Clusters<T> {
-    let n = x.len();
-    let far = T::from_f64(1e15);
-    let mut cl = Clusters {
-        x: Vec::new(),
-        y: Vec::new(),
-        slot: Vec::new(),
-        start: vec![0],
-        pairs: Vec::new(),
-    };
+    let mut cl = Clusters::new();
     // clusters of each cell, and each cell's cluster range
     let mut cells = std::collections::HashMap::new();
     let mut bbox: Vec<[T; 4]> = Vec::new();
@@ -56,22 +83,7 @@ fn clusters<T: Real>(grid: &CellGrid<T>, x: &[T::V], reach: T) -> Clusters<T> {
         grid.for_each_cell(s.rows, |cx, cy, slots| {
             let first = cl.x.len();
             for chunk in slots.collect::<Vec<_>>().chunks(L) {
-                let (mut cx_, mut cy_, mut sl) = ([far; L], [far; L], [n as u32; L]);
-                let mut b = [far, -far, far, -far];
-                for (a, &i) in chunk.iter().enumerate() {
-                    let (px, py) = (x[i].x(), x[i].y());
-                    (cx_[a], cy_[a], sl[a]) = (px, py, i as u32);
-                    b = [
-                        -((-b[0]).max_fast(-px)),
-                        b[1].max_fast(px),
-                        -((-b[2]).max_fast(-py)),
-                        b[3].max_fast(py),
-                    ];
-                }
-                cl.x.push(cx_);
-                cl.y.push(cy_);
-                cl.slot.push(sl);
-                bbox.push(b);
+                bbox.push(cl.push(chunk, x));
             }
             cells.insert((cx, cy), first..cl.x.len());
         });
@@ -119,41 +131,18 @@ fn clusters<T: Real>(grid: &CellGrid<T>, x: &[T::V], reach: T) -> Clusters<T> {
 /// list holds the clusters of higher index (and itself) whose bounding boxes come closer than
 /// the reach (found through a grid of the clusters' centres).
 fn clusters_columns<T: Real>(x: &[T::V], reach: T) -> Clusters<T> {
-    let n = x.len();
-    let far = T::from_f64(1e15);
     let mut cols: std::collections::BTreeMap<i64, Vec<usize>> = Default::default();
     for (i, p) in x.iter().enumerate() {
         cols.entry((p.x().to_f64() / 2.0).floor() as i64)
             .or_default()
             .push(i);
     }
-    let mut cl = Clusters {
-        x: Vec::new(),
-        y: Vec::new(),
-        slot: Vec::new(),
-        start: vec![0],
-        pairs: Vec::new(),
-    };
+    let mut cl = Clusters::new();
     let mut bbox: Vec<[T; 4]> = Vec::new();
     for (_, mut col) in cols {
         col.sort_by(|&a, &b| x[a].y().to_f64().total_cmp(&x[b].y().to_f64()));
         for chunk in col.chunks(L) {
-            let (mut cx_, mut cy_, mut sl) = ([far; L], [far; L], [n as u32; L]);
-            let mut b = [far, -far, far, -far];
-            for (a, &i) in chunk.iter().enumerate() {
-                let (px, py) = (x[i].x(), x[i].y());
-                (cx_[a], cy_[a], sl[a]) = (px, py, i as u32);
-                b = [
-                    -((-b[0]).max_fast(-px)),
-                    b[1].max_fast(px),
-                    -((-b[2]).max_fast(-py)),
-                    b[3].max_fast(py),
-                ];
-            }
-            cl.x.push(cx_);
-            cl.y.push(cy_);
-            cl.slot.push(sl);
-            bbox.push(b);
+            bbox.push(cl.push(chunk, x));
         }
     }
     // centres of clusters within the reach of each other are at most the reach plus the
@@ -453,11 +442,19 @@ fn run<T: Real>(n: usize, reps: usize) {
     let kernel = SmoothingKernel::<T, CubicSpline>::new(h);
     let mass = T::ONE;
     let mut base = vec![T::ZERO; n];
+    // the library's pass on one thread, as the cluster passes run (it would split across
+    // rayon's global pool otherwise)
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a thread pool");
     let t_base = median(
         (0..reps)
             .map(|_| {
                 let t = Instant::now();
-                sph::density(&kernel, mass, &x, &grid, None, &mut base, Some(&lists));
+                one.install(|| {
+                    sph::density(&kernel, mass, &x, &grid, None, &mut base, Some(&lists))
+                });
                 t.elapsed().as_secs_f64()
             })
             .collect(),
