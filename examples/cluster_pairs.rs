@@ -7,6 +7,7 @@
 //!
 //!     cargo run --release --example cluster_pairs -- [N [f32|f64 [REPS]]]
 //!     CLUSTERS=columns cargo run --release --example cluster_pairs -- 100000 f32
+//!     cargo run --release --example cluster_pairs -- 100000 forces
 //!
 //! The points: a lattice of spacing 1 jittered by up to 0.1 per axis, h = 1.3, the cubic
 //! spline, reach 2.25 h (support 2h plus the lists' default skin of 0.25 h). Clusters: runs of
@@ -575,12 +576,475 @@ fn run<T: Real>(n: usize, reps: usize) {
     );
 }
 
+/// The default WCSPH force pair term (the pressure term with p / rho^2 per particle, the
+/// symmetric viscous form), f64: a scalar half-shell pass over the lists, one thread, against
+/// the same arithmetic over 2 x 2 clusters in AVX intrinsics. Random densities near 1,
+/// pressures and velocities. Prints ns per particle and the largest difference, relative to
+/// the largest acceleration.
+fn forces_f64(n: usize, reps: usize) {
+    let side = (n as f64).sqrt().round() as usize;
+    let (h, reach) = (1.3, 2.25 * 1.3);
+    let mut s = 7u64;
+    let mut rnd = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 33) as f64 / (1u64 << 31) as f64 - 0.5
+    };
+    let raw: Vec<glam::DVec2> = (0..side * side)
+        .map(|k| {
+            glam::DVec2::new(
+                (k % side) as f64 + 0.2 * rnd(),
+                (k / side) as f64 + 0.2 * rnd(),
+            )
+        })
+        .collect();
+    let mut grid = CellGrid::<f64>::new(reach);
+    grid.build(&raw, &(0..raw.len() as u32).collect::<Vec<_>>());
+    let mut x = Vec::new();
+    grid.permute(&raw, &mut x);
+    let n = x.len();
+    let v: Vec<glam::DVec2> = (0..n).map(|_| glam::DVec2::new(rnd(), rnd())).collect();
+    let rho: Vec<f64> = (0..n).map(|_| 1.0 + 0.01 * rnd()).collect();
+    let pr: Vec<f64> = (0..n)
+        .map(|k| (0.5 + 0.1 * rnd()) / (rho[k] * rho[k]))
+        .collect();
+    let mut lists = NeighborLists::default();
+    assert!(lists.build(&grid, &x, reach));
+    let sigma_h = CubicSpline::NORM_2D / (h * h) / h;
+    let (s2, eps, visc, mass) = (4.0 * h * h, 0.01 * h * h, 0.08, 1.0);
+    let dw = |r: f64| {
+        let q = r / h;
+        let t = (2.0 - q).max(0.0);
+        let u = (1.0 - q).max(0.0);
+        sigma_h * (3.0 * u * u - 0.75 * t * t)
+    };
+    // scalar, over the lists
+    let mut acc = vec![glam::DVec2::ZERO; n];
+    let t_lists = median(
+        (0..reps)
+            .map(|_| {
+                let t = Instant::now();
+                acc.fill(glam::DVec2::ZERO);
+                for i in 0..n {
+                    let (xi, vi, ri, pi) = (x[i], v[i], rho[i], pr[i]);
+                    let mut ai = glam::DVec2::ZERO;
+                    lists.for_each_within::<f64, false>(i, xi, &x, &grid, s2, |j, xij, r2| {
+                        if r2 <= 0.0 {
+                            return;
+                        }
+                        let r = r2.sqrt();
+                        let d = dw(r);
+                        let g = r2 + eps;
+                        let dd = 0.5 * (ri + rho[j]) * g;
+                        let inv = 1.0 / (r * dd);
+                        let f = (vi - v[j]) * (visc * r2 * d * inv)
+                            + xij * (-mass * (pi + pr[j]) * (d * dd * inv));
+                        ai += f;
+                        acc[j] -= f;
+                    });
+                    acc[i] += ai;
+                }
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    // 2 x 2 clusters, AVX
+    let cl = clusters_columns(&x, reach);
+    let lane = |f: &dyn Fn(usize) -> f64| -> Vec<[f64; L]> {
+        cl.slot
+            .iter()
+            .map(|sl| sl.map(|k| if (k as usize) < n { f(k as usize) } else { 0.0 }))
+            .collect()
+    };
+    let (vx, vy) = (lane(&|k| v[k].x), lane(&|k| v[k].y));
+    let (rl, pl) = (lane(&|k| rho[k]), lane(&|k| pr[k]));
+    let mut out = vec![[0.0f64; 2]; n + 1];
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx") {
+        let t_cl = median(
+            (0..reps)
+                .map(|_| {
+                    let t = Instant::now();
+                    // SAFETY: the CPU has AVX (checked above)
+                    unsafe {
+                        forces_clusters_avx(
+                            &cl,
+                            [&vx, &vy, &rl, &pl],
+                            [h, s2, eps, visc, mass, sigma_h],
+                            &mut out,
+                        )
+                    };
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
+        let top = acc.iter().map(|a| a.length()).fold(0.0, f64::max);
+        let d = (0..n)
+            .map(|i| (acc[i] - glam::DVec2::from(out[i])).length() / top)
+            .fold(0.0, f64::max);
+        println!(
+            "forces, {n} points, f64, 1 thread: lists {:.1} ns/point; 2 x 2 clusters, AVX \
+             intrinsics {:.1} ns/point (largest difference {d:.1e} of the largest acceleration)",
+            t_lists / n as f64 * 1e9,
+            t_cl / n as f64 * 1e9
+        );
+        // the same in f32, against the same scalar pass in f32
+        let f =
+            |a: &[[f64; L]]| -> Vec<[f32; L]> { a.iter().map(|l| l.map(|v| v as f32)).collect() };
+        let cl32 = Clusters::<f32> {
+            x: f(&cl.x),
+            y: f(&cl.y),
+            slot: cl.slot.clone(),
+            start: cl.start.clone(),
+            pairs: cl.pairs.clone(),
+        };
+        let (vx32, vy32, rl32, pl32) = (f(&vx), f(&vy), f(&rl), f(&pl));
+        let x32: Vec<glam::Vec2> = x.iter().map(|p| p.as_vec2()).collect();
+        let v32: Vec<glam::Vec2> = v.iter().map(|p| p.as_vec2()).collect();
+        let rho32: Vec<f32> = rho.iter().map(|&r| r as f32).collect();
+        let pr32: Vec<f32> = pr.iter().map(|&r| r as f32).collect();
+        let (h32, s2_32, eps32, visc32, m32, sh32) = (
+            h as f32,
+            s2 as f32,
+            eps as f32,
+            visc as f32,
+            mass as f32,
+            sigma_h as f32,
+        );
+        let dw32 = |r: f32| {
+            let q = r / h32;
+            let t = (2.0 - q).max(0.0);
+            let u = (1.0 - q).max(0.0);
+            sh32 * (3.0 * u * u - 0.75 * t * t)
+        };
+        // the f64 lists' pairs, tested in f32 (the grid is only for periodic images: unused)
+        let grid32 = CellGrid::<f32>::new(reach as f32);
+        let mut acc32 = vec![glam::Vec2::ZERO; n];
+        let t_l32 = median(
+            (0..reps)
+                .map(|_| {
+                    let t = Instant::now();
+                    acc32.fill(glam::Vec2::ZERO);
+                    for i in 0..n {
+                        let (xi, vi, ri, pi) = (x32[i], v32[i], rho32[i], pr32[i]);
+                        let mut ai = glam::Vec2::ZERO;
+                        lists.for_each_within::<f32, false>(
+                            i,
+                            xi,
+                            &x32,
+                            &grid32,
+                            s2_32,
+                            |j, xij, r2| {
+                                if r2 <= 0.0 {
+                                    return;
+                                }
+                                let r = r2.sqrt();
+                                let d = dw32(r);
+                                let dd = 0.5 * (ri + rho32[j]) * (r2 + eps32);
+                                let inv = 1.0 / (r * dd);
+                                let f = (vi - v32[j]) * (visc32 * r2 * d * inv)
+                                    + xij * (-m32 * (pi + pr32[j]) * (d * dd * inv));
+                                ai += f;
+                                acc32[j] -= f;
+                            },
+                        );
+                        acc32[i] += ai;
+                    }
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
+        let mut out32 = vec![[0.0f32; 2]; n + 1];
+        let t_c32 = median(
+            (0..reps)
+                .map(|_| {
+                    let t = Instant::now();
+                    // SAFETY: the CPU has AVX (checked above)
+                    unsafe {
+                        forces_clusters_avx_f32(
+                            &cl32,
+                            [&vx32, &vy32, &rl32, &pl32],
+                            [h32, s2_32, eps32, visc32, m32, sh32],
+                            &mut out32,
+                        )
+                    };
+                    t.elapsed().as_secs_f64()
+                })
+                .collect(),
+        );
+        let d32 = (0..n)
+            .map(|i| {
+                (acc[i] - glam::DVec2::new(out32[i][0] as f64, out32[i][1] as f64)).length() / top
+            })
+            .fold(0.0, f64::max);
+        println!(
+            "forces, f32: lists {:.1} ns/point; 2 x 2 clusters, AVX intrinsics (8 lanes) {:.1} \
+             ns/point (largest difference from f64 {d32:.1e} of the largest acceleration)",
+            t_l32 / n as f64 * 1e9,
+            t_c32 / n as f64 * 1e9
+        );
+    }
+}
+
+/// [`forces_f64`]'s cluster pass: `lanes` the clusters' vx, vy, rho and p / rho^2, `k` the
+/// constants (h, support^2, eps, nu, mass, sigma / h).
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn forces_clusters_avx(
+    cl: &Clusters<f64>,
+    lanes: [&[[f64; L]]; 4],
+    k: [f64; 6],
+    out: &mut [[f64; 2]],
+) {
+    use std::arch::x86_64::*;
+    let [vx, vy, rl, pl] = lanes;
+    let [h, s2, eps, visc, mass, sigma_h] = k;
+    for o in out.iter_mut() {
+        *o = [0.0; 2];
+    }
+    let set = _mm256_set1_pd;
+    let (s2, inv_h, sh, eps, visc, nm) = (
+        set(s2),
+        set(1.0 / h),
+        set(sigma_h),
+        set(eps),
+        set(visc),
+        set(-mass),
+    );
+    let (two, one, three, q75, half, zero) = (
+        set(2.0),
+        set(1.0),
+        set(3.0),
+        set(0.75),
+        set(0.5),
+        _mm256_setzero_pd(),
+    );
+    let lower: [__m256d; L] = std::array::from_fn(|b| {
+        let m: [f64; L] = std::array::from_fn(|a| if a < b { f64::from_bits(!0) } else { 0.0 });
+        _mm256_loadu_pd(m.as_ptr())
+    });
+    let all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+    let ld = |a: &[f64; L]| _mm256_loadu_pd(a.as_ptr());
+    for c in 0..cl.x.len() {
+        let (xi, yi, vxi, vyi, ri, pi) = (
+            ld(&cl.x[c]),
+            ld(&cl.y[c]),
+            ld(&vx[c]),
+            ld(&vy[c]),
+            ld(&rl[c]),
+            ld(&pl[c]),
+        );
+        let (mut ax, mut ay) = (zero, zero);
+        for &j in &cl.pairs[cl.start[c] as usize..cl.start[c + 1] as usize] {
+            let j = j as usize;
+            for b in 0..L {
+                let dx = _mm256_sub_pd(xi, set(cl.x[j][b]));
+                let dy = _mm256_sub_pd(yi, set(cl.y[j][b]));
+                let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+                let keep = if j == c { lower[b] } else { all };
+                let m = _mm256_and_pd(
+                    _mm256_and_pd(
+                        _mm256_cmp_pd::<_CMP_LT_OQ>(r2, s2),
+                        _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
+                    ),
+                    keep,
+                );
+                let r = _mm256_sqrt_pd(r2);
+                let q = _mm256_mul_pd(r, inv_h);
+                let t = _mm256_max_pd(_mm256_sub_pd(two, q), zero);
+                let u = _mm256_max_pd(_mm256_sub_pd(one, q), zero);
+                let dw = _mm256_mul_pd(
+                    sh,
+                    _mm256_sub_pd(
+                        _mm256_mul_pd(three, _mm256_mul_pd(u, u)),
+                        _mm256_mul_pd(q75, _mm256_mul_pd(t, t)),
+                    ),
+                );
+                let g = _mm256_add_pd(r2, eps);
+                let dd = _mm256_mul_pd(_mm256_mul_pd(half, _mm256_add_pd(ri, set(rl[j][b]))), g);
+                let inv = _mm256_div_pd(one, _mm256_mul_pd(r, dd));
+                let sv = _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(visc, r2), dw), inv);
+                let sp = _mm256_mul_pd(
+                    _mm256_mul_pd(nm, _mm256_add_pd(pi, set(pl[j][b]))),
+                    _mm256_mul_pd(_mm256_mul_pd(dw, dd), inv),
+                );
+                let fx = _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_sub_pd(vxi, set(vx[j][b])), sv),
+                    _mm256_mul_pd(dx, sp),
+                );
+                let fy = _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_sub_pd(vyi, set(vy[j][b])), sv),
+                    _mm256_mul_pd(dy, sp),
+                );
+                let (fx, fy) = (_mm256_and_pd(m, fx), _mm256_and_pd(m, fy));
+                ax = _mm256_add_pd(ax, fx);
+                ay = _mm256_add_pd(ay, fy);
+                let (mut lx, mut ly) = ([0.0; L], [0.0; L]);
+                _mm256_storeu_pd(lx.as_mut_ptr(), fx);
+                _mm256_storeu_pd(ly.as_mut_ptr(), fy);
+                let o = &mut out[cl.slot[j][b] as usize];
+                o[0] -= (lx[0] + lx[1]) + (lx[2] + lx[3]);
+                o[1] -= (ly[0] + ly[1]) + (ly[2] + ly[3]);
+            }
+        }
+        let (mut lx, mut ly) = ([0.0; L], [0.0; L]);
+        _mm256_storeu_pd(lx.as_mut_ptr(), ax);
+        _mm256_storeu_pd(ly.as_mut_ptr(), ay);
+        for a in 0..L {
+            let o = &mut out[cl.slot[c][a] as usize];
+            o[0] += lx[a];
+            o[1] += ly[a];
+        }
+    }
+}
+
+/// [`forces_clusters_avx`] in f32's 8 lanes: the 4 i lanes twice, against two j lanes at a
+/// time.
+///
+/// # Safety
+/// The CPU must have AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn forces_clusters_avx_f32(
+    cl: &Clusters<f32>,
+    lanes: [&[[f32; L]]; 4],
+    k: [f32; 6],
+    out: &mut [[f32; 2]],
+) {
+    use std::arch::x86_64::*;
+    let [vx, vy, rl, pl] = lanes;
+    let [h, s2, eps, visc, mass, sigma_h] = k;
+    for o in out.iter_mut() {
+        *o = [0.0; 2];
+    }
+    let set = _mm256_set1_ps;
+    let (s2, inv_h, sh, eps, visc, nm) = (
+        set(s2),
+        set(1.0 / h),
+        set(sigma_h),
+        set(eps),
+        set(visc),
+        set(-mass),
+    );
+    let (two, one, three, q75, half, zero) = (
+        set(2.0),
+        set(1.0),
+        set(3.0),
+        set(0.75),
+        set(0.5),
+        _mm256_setzero_ps(),
+    );
+    let lower: [__m256; 2] = std::array::from_fn(|k| {
+        let m: [f32; 8] = std::array::from_fn(|l| {
+            if l % 4 < 2 * k + l / 4 {
+                f32::from_bits(!0)
+            } else {
+                0.0
+            }
+        });
+        _mm256_loadu_ps(m.as_ptr())
+    });
+    let all = _mm256_castsi256_ps(_mm256_set1_epi32(-1));
+    let twice = |a: &[f32; L]| _mm256_setr_ps(a[0], a[1], a[2], a[3], a[0], a[1], a[2], a[3]);
+    let pair = |a: &[f32; L], b: usize| {
+        _mm256_setr_ps(
+            a[b],
+            a[b],
+            a[b],
+            a[b],
+            a[b + 1],
+            a[b + 1],
+            a[b + 1],
+            a[b + 1],
+        )
+    };
+    for c in 0..cl.x.len() {
+        let (xi, yi, vxi, vyi, ri, pi) = (
+            twice(&cl.x[c]),
+            twice(&cl.y[c]),
+            twice(&vx[c]),
+            twice(&vy[c]),
+            twice(&rl[c]),
+            twice(&pl[c]),
+        );
+        let (mut ax, mut ay) = (zero, zero);
+        for &j in &cl.pairs[cl.start[c] as usize..cl.start[c + 1] as usize] {
+            let j = j as usize;
+            for (kk, &low) in lower.iter().enumerate() {
+                let b = 2 * kk;
+                let dx = _mm256_sub_ps(xi, pair(&cl.x[j], b));
+                let dy = _mm256_sub_ps(yi, pair(&cl.y[j], b));
+                let r2 = _mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy));
+                let keep = if j == c { low } else { all };
+                let m = _mm256_and_ps(
+                    _mm256_and_ps(
+                        _mm256_cmp_ps::<_CMP_LT_OQ>(r2, s2),
+                        _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero),
+                    ),
+                    keep,
+                );
+                let r = _mm256_sqrt_ps(r2);
+                let q = _mm256_mul_ps(r, inv_h);
+                let t = _mm256_max_ps(_mm256_sub_ps(two, q), zero);
+                let u = _mm256_max_ps(_mm256_sub_ps(one, q), zero);
+                let dw = _mm256_mul_ps(
+                    sh,
+                    _mm256_sub_ps(
+                        _mm256_mul_ps(three, _mm256_mul_ps(u, u)),
+                        _mm256_mul_ps(q75, _mm256_mul_ps(t, t)),
+                    ),
+                );
+                let g = _mm256_add_ps(r2, eps);
+                let dd = _mm256_mul_ps(_mm256_mul_ps(half, _mm256_add_ps(ri, pair(&rl[j], b))), g);
+                let inv = _mm256_div_ps(one, _mm256_mul_ps(r, dd));
+                let sv = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(visc, r2), dw), inv);
+                let sp = _mm256_mul_ps(
+                    _mm256_mul_ps(nm, _mm256_add_ps(pi, pair(&pl[j], b))),
+                    _mm256_mul_ps(_mm256_mul_ps(dw, dd), inv),
+                );
+                let fx = _mm256_add_ps(
+                    _mm256_mul_ps(_mm256_sub_ps(vxi, pair(&vx[j], b)), sv),
+                    _mm256_mul_ps(dx, sp),
+                );
+                let fy = _mm256_add_ps(
+                    _mm256_mul_ps(_mm256_sub_ps(vyi, pair(&vy[j], b)), sv),
+                    _mm256_mul_ps(dy, sp),
+                );
+                let (fx, fy) = (_mm256_and_ps(m, fx), _mm256_and_ps(m, fy));
+                ax = _mm256_add_ps(ax, fx);
+                ay = _mm256_add_ps(ay, fy);
+                let (mut lx, mut ly) = ([0.0f32; 8], [0.0f32; 8]);
+                _mm256_storeu_ps(lx.as_mut_ptr(), fx);
+                _mm256_storeu_ps(ly.as_mut_ptr(), fy);
+                for (h2, jb) in [(0, b), (4, b + 1)] {
+                    let o = &mut out[cl.slot[j][jb] as usize];
+                    o[0] -= (lx[h2] + lx[h2 + 1]) + (lx[h2 + 2] + lx[h2 + 3]);
+                    o[1] -= (ly[h2] + ly[h2 + 1]) + (ly[h2 + 2] + ly[h2 + 3]);
+                }
+            }
+        }
+        let (mut lx, mut ly) = ([0.0f32; 8], [0.0f32; 8]);
+        _mm256_storeu_ps(lx.as_mut_ptr(), ax);
+        _mm256_storeu_ps(ly.as_mut_ptr(), ay);
+        for a in 0..L {
+            let o = &mut out[cl.slot[c][a] as usize];
+            o[0] += lx[a] + lx[a + 4];
+            o[1] += ly[a] + ly[a + 4];
+        }
+    }
+}
+
 fn main() {
     let arg = |k: usize| std::env::args().nth(k);
     let n = arg(1).and_then(|s| s.parse().ok()).unwrap_or(100_000);
     let reps = arg(3).and_then(|s| s.parse().ok()).unwrap_or(20);
     match arg(2).as_deref() {
         Some("f32") => run::<f32>(n, reps),
+        Some("forces") => forces_f64(n, reps),
         _ => run::<f64>(n, reps),
     }
 }
