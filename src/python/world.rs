@@ -21,6 +21,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::borrow::Cow;
 use std::sync::{Arc, Mutex, MutexGuard, OnceLock, TryLockError};
 use std::time::{Duration, Instant};
 
@@ -872,9 +873,14 @@ impl SphWorld {
     /// particle keeps its id while others come and go.
     #[getter]
     fn fluid_ids<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let ids = self.with_world(
-            |world| with!(world, w => w.fluid_ids().iter().map(|&i| i as i64).collect::<Vec<_>>()),
-        )?;
+        let ids = self.with_world(|world| {
+            with!(world, w => match w.fluid_ids() {
+                Cow::Borrowed(ids) => ids.iter().map(|&i| i as i64).collect::<Vec<_>>(),
+                // the ids of a world that never removed a particle, made for this call: turned
+                // into i64 in their own buffer (the same size), not copied into another
+                Cow::Owned(ids) => ids.into_iter().map(|i| i as i64).collect(),
+            })
+        })?;
         Ok(ids.into_pyarray(py))
     }
 
