@@ -1369,7 +1369,6 @@ impl<T: Real, K: Kernel> World<T, K> {
         if let Some(particle) = bad {
             return Err(self.divergence(particle, "got a non-positive or non-finite density"));
         }
-        // commit
         // commit: the new positions from acc, which keeps the old ones until the next force
         // pass (the emitters' buffer rows move from them)
         let f = &mut self.fluid;

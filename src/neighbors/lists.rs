@@ -132,8 +132,9 @@ impl NeighborLists {
     }
 
     /// Counts each point's row (`row.count(i, cell)`), then fills the rows with the entries
-    /// `row.each(i, cell, emit)` emits, strip by strip of `grid` in parallel. False, with the lists empty, where the
-    /// rows hold `limit` entries or more (`u32::MAX`; less in the tests).
+    /// `row.each(i, cell, emit)` emits, strip by strip of `grid` in parallel. False, with the
+    /// lists empty, where the rows hold `limit` entries or more (`u32::MAX`; less in the
+    /// tests).
     fn fill<T: Real>(&mut self, grid: &CellGrid<T>, row: &impl Row, limit: u32) -> bool {
         let n = grid.len();
         self.start.resize(n + 1, 0);

@@ -125,7 +125,7 @@ mod tests {
     #[test]
     fn scan_visits_the_points_a_test_of_each_keeps_in_order() {
         // rows of every length around the chunk width, points scattered on both sides of
-        // the radius (and on it: strictly within is kept)
+        // the radius, some within rounding of it
         let p = DVec2::new(0.25, -0.5);
         for len in [0, 1, 2, 31, 32, 33, 63, 64, 65, 100] {
             let x: Vec<DVec2> = (0..len)
