@@ -3,9 +3,9 @@
 //! pair interactions on SIMD architectures", Comput. Phys. Commun. 184: clusters of 4
 //! particles against clusters of 4, the i cluster's sums in the lanes of a register, each j's
 //! sum reduced across the lanes and written once per cluster pair.) A measurement, not a
-//! pass the library uses (docs/performance.md, what was tried). Its jittered lattice makes the
-//! scalar pass's support test mispredict, which the scene's flow does not: built into the
-//! library and measured in the seed's scene, the clusters did not pay (docs/performance.md).
+//! pass the library uses (docs/performance.md, what was tried). On its jittered lattice the
+//! scalar pass's support test mispredicts, which flatters the clusters: built into the
+//! library and measured in the seed's scene, they did not pay (docs/performance.md).
 //!
 //!     cargo run --release --example cluster_pairs -- [N [f32|f64 [REPS]]]
 //!     CLUSTERS=columns cargo run --release --example cluster_pairs -- 100000 f32
