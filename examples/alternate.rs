@@ -5,7 +5,7 @@
 //!     cargo run --release --example alternate -- N "SETTING A" "SETTING B" [ROUNDS [THREADS]]
 //!
 //! A setting is a comma-separated list of `f32` or `f64`, `solver=NAME`, `skin=S` (the lists'
-//! skin in h), `lists=off`, `h=X` (h over the spacing; the spacing stays the seed's 0.5), e.g.
+//! skin in h), `lists=on|off`, `h=X` (h over the spacing; the spacing stays the seed's 0.5), e.g.
 //! `"f64,skin=0.25"` against `"f64,skin=0.1"`. ADVANCE=K steps each world K times first (a later
 //! state of the collapse; default 200). Each round steps each world 100 steps, A first in even
 //! rounds and B first in odd ones; prints each setting's median ms per step and B's time over
@@ -18,7 +18,6 @@ use sloshy::params::Choice;
 use sloshy::{Params, Real, Solver, World};
 use std::time::Instant;
 
-/// A world of either precision, stepped `k` steps at a time.
 /// A world of either precision: its fluid particle count, and a stepper of `k` steps at a
 /// time returning the seconds they took.
 type Stepper = (usize, Box<dyn FnMut(usize) -> f64>);
@@ -75,11 +74,6 @@ fn setting(n: usize, spec: &str, advance: usize) -> Result<Stepper, String> {
     })
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 /// Argument `k` parsed, or `default` where absent; exits with a message where it is not one.
 fn arg<X: std::str::FromStr>(args: &[String], k: usize, name: &str, default: X) -> X {
     match args.get(k) {
@@ -127,7 +121,7 @@ fn main() {
                 times[k].push(worlds[k].1(100) / 100.0 * 1e3);
             }
         }
-        let [a, b] = times.map(median);
+        let [a, b] = times.map(common::median);
         println!(
             "{} / {} fluid particles, {threads} threads, {rounds} rounds of 100 steps (ADVANCE \
              {advance}): A ({}) {a:.4} ms/step, B ({}) {b:.4} ms/step, B / A = {:.3}",

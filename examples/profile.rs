@@ -9,13 +9,8 @@
 #[path = "../benches/common/mod.rs"]
 mod common;
 
-use common::{timed_step, PHASES};
+use common::{median, timed_step, PHASES};
 use sloshy::{Params, Real, World};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
 
 fn profile<T: Real>(n: usize, steps: usize, lists: bool) {
     let params = Params {

@@ -38,6 +38,12 @@ pub fn dam_break<T: Real>(n_fluid: usize, params: Params) -> World<T> {
     world
 }
 
+/// The median of `v` (the upper one of an even count).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// The phases of a step, in order.
 pub const PHASES: [&str; 5] = ["neighbors", "density", "eos", "forces", "integrate"];
 
